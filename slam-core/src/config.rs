@@ -1,0 +1,119 @@
+//! Every capacity and parameter of the core, each with its default and unit.
+//!
+//! Capacities are `const`s so that buffer sizes are visible in types and in
+//! `memory-layout.md`; parameters are fields of small `Copy` structs whose `Default` is the
+//! documented default.
+
+use fixed::types::U16F16;
+
+/// Largest accepted image side in pixels. It keeps every size product (`stride * height`,
+/// pyramid totals) far from overflowing a 32-bit `usize`.
+pub const MAX_IMAGE_DIM: usize = 4096;
+
+/// Largest number of pyramid levels (level 0 included).
+pub const MAX_PYRAMID_LEVELS: usize = 8;
+
+/// Smallest accepted pyramid scale (ratio of a level's side to the previous one's).
+pub const MIN_PYRAMID_SCALE: U16F16 = U16F16::from_bits(19_661); // 0.3 in Q16, rounded
+/// Largest accepted pyramid scale.
+pub const MAX_PYRAMID_SCALE: U16F16 = U16F16::from_bits(58_982); // 0.9 in Q16, rounded
+/// Default pyramid scale, 0.6 (rounded to Q16: 39322 / 65536 = 0.600006).
+pub const DEFAULT_PYRAMID_SCALE: U16F16 = U16F16::from_bits(39_322);
+/// Default number of pyramid levels.
+pub const DEFAULT_PYRAMID_LEVELS: usize = 4;
+
+/// Largest intensity-centroid patch radius in pixels of a level.
+pub const MAX_ORIENTATION_RADIUS: usize = 31;
+
+/// Largest Shi-Tomasi window half-size in pixels (the window is `2 * half + 1` wide).
+pub const MAX_SHI_TOMASI_HALF_WINDOW: usize = 7;
+
+/// Capacity of the candidate buffer the extractor fills from all levels before spreading.
+/// When more corners are found, the weakest are dropped and counted.
+pub const MAX_CANDIDATES: usize = 4096;
+
+/// Image pyramid parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct PyramidConfig {
+    /// Number of levels including level 0. Default 4; allowed `1..=MAX_PYRAMID_LEVELS`.
+    pub levels: usize,
+    /// Side ratio between consecutive levels. Default 0.6; allowed `[0.3, 0.9]`.
+    pub scale: U16F16,
+}
+
+impl Default for PyramidConfig {
+    fn default() -> Self {
+        Self {
+            levels: DEFAULT_PYRAMID_LEVELS,
+            scale: DEFAULT_PYRAMID_SCALE,
+        }
+    }
+}
+
+/// FAST-9 detector parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct FastConfig {
+    /// Intensity threshold `t` in grey levels: a circle pixel is brighter when `I > p + t` and
+    /// darker when `I < p - t`, as in OpenCV. Default 20 (ORB-SLAM's initial threshold).
+    pub threshold: u8,
+    /// Pixels skipped on every side; corners are searched in `[border, side - border)`.
+    /// Default 3, the smallest value for which the radius-3 circle stays inside (OpenCV's).
+    pub border_px: usize,
+    /// Apply 3x3 non-maximum suppression on the score. Default true.
+    pub nonmax_suppression: bool,
+}
+
+impl Default for FastConfig {
+    fn default() -> Self {
+        Self {
+            threshold: 20,
+            border_px: 3,
+            nonmax_suppression: true,
+        }
+    }
+}
+
+/// How the extractor ranks corners inside a grid cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum CornerRanking {
+    /// The FAST score (cheap). Default.
+    FastScore,
+    /// The Shi-Tomasi minimum eigenvalue over [`ExtractorConfig::shi_tomasi_half_window`].
+    ShiTomasi,
+}
+
+/// Keypoint extraction parameters (FAST on every level, orientation, grid spread and cap).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct ExtractorConfig {
+    /// FAST parameters, applied on every level. The border is raised to
+    /// `orientation_radius_px + 1` when smaller, so that every patch fits.
+    pub fast: FastConfig,
+    /// Maximum number of keypoints kept per frame (all levels). Default 500.
+    pub max_features: usize,
+    /// Grid cell side in pixels of the level the corner was found on. Default 32.
+    pub cell_size_px: usize,
+    /// Intensity-centroid patch radius in pixels of each level (the same on every level, so
+    /// `radius / scale^l` level-0 pixels on level `l`). Default 15, ORB's 31-pixel patch.
+    pub orientation_radius_px: usize,
+    /// Corner ranking inside a cell. Default [`CornerRanking::FastScore`].
+    pub ranking: CornerRanking,
+    /// Shi-Tomasi window half-size in pixels. Default 3 (a 7x7 window).
+    pub shi_tomasi_half_window: usize,
+}
+
+impl Default for ExtractorConfig {
+    fn default() -> Self {
+        Self {
+            fast: FastConfig::default(),
+            max_features: 500,
+            cell_size_px: 32,
+            orientation_radius_px: 15,
+            ranking: CornerRanking::FastScore,
+            shi_tomasi_half_window: 3,
+        }
+    }
+}

@@ -1,0 +1,69 @@
+//! Error values returned by the core. Nothing in the core panics on input: every failure that
+//! depends on data is one of these.
+
+/// An error returned by a core operation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Error {
+    /// Width or height is zero, or larger than [`crate::config::MAX_IMAGE_DIM`].
+    BadDimensions {
+        /// Requested width in pixels.
+        width: usize,
+        /// Requested height in pixels.
+        height: usize,
+    },
+    /// The row stride is smaller than the width.
+    BadStride {
+        /// Requested stride in bytes.
+        stride: usize,
+        /// Width in pixels (the smallest valid stride).
+        width: usize,
+    },
+    /// The pixel buffer is shorter than `stride * (height - 1) + width`.
+    BufferTooSmall {
+        /// Bytes needed.
+        needed: usize,
+        /// Bytes given.
+        given: usize,
+    },
+    /// Pyramid level count outside `1..=MAX_PYRAMID_LEVELS`.
+    BadLevelCount {
+        /// Requested number of levels.
+        levels: usize,
+    },
+    /// Pyramid scale outside `[MIN_PYRAMID_SCALE, MAX_PYRAMID_SCALE]`.
+    BadScale,
+    /// A parameter is outside its documented range; the string names it.
+    BadParameter(&'static str),
+    /// Two images that must have the same size do not.
+    SizeMismatch,
+}
+
+impl core::fmt::Display for Error {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            Error::BadDimensions { width, height } => write!(
+                f,
+                "bad image dimensions {width}x{height}: expected 1..={} on each side",
+                crate::config::MAX_IMAGE_DIM
+            ),
+            Error::BadStride { stride, width } => {
+                write!(
+                    f,
+                    "bad stride {stride}: expected at least the width {width}"
+                )
+            }
+            Error::BufferTooSmall { needed, given } => {
+                write!(f, "buffer too small: {given} bytes given, {needed} needed")
+            }
+            Error::BadLevelCount { levels } => write!(
+                f,
+                "bad pyramid level count {levels}: expected 1..={}",
+                crate::config::MAX_PYRAMID_LEVELS
+            ),
+            Error::BadScale => write!(f, "bad pyramid scale: expected a value in [0.3, 0.9]"),
+            Error::BadParameter(name) => write!(f, "parameter out of range: {name}"),
+            Error::SizeMismatch => write!(f, "image sizes differ"),
+        }
+    }
+}

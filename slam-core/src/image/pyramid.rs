@@ -1,0 +1,499 @@
+//! The image pyramid, built in fixed point into storage the caller owns.
+//!
+//! ## Level sizes
+//!
+//! The scale of level `l` is `s_l = s^l`, computed in Q16 by repeated multiplication with
+//! rounding half up at every step (`s_l = (s_{l-1} * s + 2^15) >> 16`). Level `l` is
+//! `round(W * s_l) x round(H * s_l)` pixels (half up, at least 1), with `W x H` the size of
+//! level 0. [`level_size`] gives the same numbers as a `const fn`.
+//!
+//! ## Resampling
+//!
+//! Level `l` is made from level `l - 1`. Pixel centres are aligned: destination pixel `x` samples
+//! the source at `(x + 0.5) / s - 0.5`. Before sampling, the source is smoothed with a separable
+//! binomial kernel whose standard deviation `sqrt(n) / 2` is the smallest of
+//! `n = 2, 4, 6, 8` that reaches `0.5 * sqrt(1 / s^2 - 1)`, the blur that removes what the
+//! coarser grid cannot represent (`[1 2 1] / 4` at the default scale 0.6, OpenCV's
+//! `pyrDown` kernel `[1 4 6 4 1] / 16` at 0.5). Blur and bilinear sampling are folded into one
+//! separable filter of `n + 2` taps with integer weights (Q8 sample fraction times the kernel
+//! integers); borders replicate the edge pixel. The horizontal pass keeps 8 fractional bits in
+//! a ring of `n + 2` rows (the only scratch), and the vertical pass rounds once at the end, so
+//! the whole computation is exact integer arithmetic and bit-identical on every target.
+//!
+//! ## Storage
+//!
+//! [`pyramid_storage_bytes`] gives the bytes a configuration needs: every level packed
+//! (`stride == width`), level after level, followed by the ring of `(n + 2)` rows of
+//! `width_1` 16-bit values. Level 0 is copied in, so the pyramid does not borrow the frame.
+
+use fixed::types::{I16F16, U16F16};
+
+use crate::config::{
+    PyramidConfig, MAX_IMAGE_DIM, MAX_PYRAMID_LEVELS, MAX_PYRAMID_SCALE, MIN_PYRAMID_SCALE,
+};
+use crate::image::{ImageView, ImageViewMut};
+use crate::Error;
+
+/// One in Q16.
+const ONE_Q16: u32 = 1 << 16;
+/// Largest number of filter taps (kernel of 9 plus one for bilinear sampling).
+const MAX_TAPS: usize = 10;
+
+/// `s^level` in Q16, rounded half up at every multiplication.
+pub const fn level_scale_q16(scale: U16F16, level: usize) -> u32 {
+    let s = scale.to_bits() as u64;
+    let mut acc: u64 = ONE_Q16 as u64;
+    let mut l = 0;
+    while l < level {
+        acc = (acc * s + (1 << 15)) >> 16;
+        l += 1;
+    }
+    acc as u32
+}
+
+/// Size `(width, height)` of pyramid level `level` for a level-0 image of `width x height`:
+/// `round(side * s^level)`, half up, at least 1.
+pub const fn level_size(
+    width: usize,
+    height: usize,
+    scale: U16F16,
+    level: usize,
+) -> (usize, usize) {
+    let s = level_scale_q16(scale, level) as u64;
+    let w = ((width as u64 * s + (1 << 15)) >> 16) as usize;
+    let h = ((height as u64 * s + (1 << 15)) >> 16) as usize;
+    (if w == 0 { 1 } else { w }, if h == 0 { 1 } else { h })
+}
+
+/// Half-width `r` of the binomial kernel (`n = 2r` taps minus one) used for `scale`.
+const fn kernel_radius(scale: U16F16) -> usize {
+    let s = scale.to_bits();
+    if s >= 37_837 {
+        1 // s >= 0.5774: sigma 0.707
+    } else if s >= 29_309 {
+        2 // s >= 0.4472: sigma 1.0
+    } else if s >= 24_772 {
+        3 // s >= 0.3780: sigma 1.225
+    } else {
+        4 // sigma 1.414
+    }
+}
+
+/// Binomial kernel of half-width `r` (`2r + 1` taps) and its sum.
+fn binomial(r: usize) -> ([u32; 9], u32) {
+    match r {
+        1 => ([1, 2, 1, 0, 0, 0, 0, 0, 0], 4),
+        2 => ([1, 4, 6, 4, 1, 0, 0, 0, 0], 16),
+        3 => ([1, 6, 15, 20, 15, 6, 1, 0, 0], 64),
+        _ => ([1, 8, 28, 56, 70, 56, 28, 8, 1], 256),
+    }
+}
+
+/// Bytes of caller storage that a pyramid of `levels` levels at `scale` over a
+/// `width x height` image needs. Returns 0 for a configuration [`Pyramid::build`] rejects.
+pub const fn pyramid_storage_bytes(
+    width: usize,
+    height: usize,
+    levels: usize,
+    scale: U16F16,
+) -> usize {
+    if width == 0
+        || height == 0
+        || width > MAX_IMAGE_DIM
+        || height > MAX_IMAGE_DIM
+        || levels == 0
+        || levels > MAX_PYRAMID_LEVELS
+        || scale.to_bits() < MIN_PYRAMID_SCALE.to_bits()
+        || scale.to_bits() > MAX_PYRAMID_SCALE.to_bits()
+    {
+        return 0;
+    }
+    let mut total = 0;
+    let mut l = 0;
+    while l < levels {
+        let (w, h) = level_size(width, height, scale, l);
+        total += w * h;
+        l += 1;
+    }
+    if levels > 1 {
+        let (w1, _) = level_size(width, height, scale, 1);
+        total += ring_rows(scale) * w1 * 2;
+    }
+    total
+}
+
+/// Rows in the resampling ring for `scale`.
+const fn ring_rows(scale: U16F16) -> usize {
+    2 * kernel_radius(scale) + 2
+}
+
+/// An image pyramid whose levels live in storage the caller owns.
+#[derive(Debug)]
+pub struct Pyramid<'s> {
+    storage: &'s mut [u8],
+    levels: usize,
+    scale: U16F16,
+    sizes: [(usize, usize); MAX_PYRAMID_LEVELS],
+    offsets: [usize; MAX_PYRAMID_LEVELS],
+}
+
+impl<'s> Pyramid<'s> {
+    /// Checks `config`, carves the levels out of `storage` and builds them from `src`.
+    ///
+    /// `storage` must hold at least
+    /// `pyramid_storage_bytes(src.width(), src.height(), config.levels, config.scale)` bytes.
+    pub fn build(
+        src: &ImageView<'_>,
+        config: &PyramidConfig,
+        storage: &'s mut [u8],
+    ) -> Result<Self, Error> {
+        let mut p = Self::new(src.width(), src.height(), config, storage)?;
+        p.rebuild(src)?;
+        Ok(p)
+    }
+
+    /// Carves an empty (all-zero) pyramid for `width x height` frames out of `storage`; fill it
+    /// with [`Pyramid::rebuild`].
+    pub fn new(
+        width: usize,
+        height: usize,
+        config: &PyramidConfig,
+        storage: &'s mut [u8],
+    ) -> Result<Self, Error> {
+        if width == 0 || height == 0 || width > MAX_IMAGE_DIM || height > MAX_IMAGE_DIM {
+            return Err(Error::BadDimensions { width, height });
+        }
+        if config.levels == 0 || config.levels > MAX_PYRAMID_LEVELS {
+            return Err(Error::BadLevelCount {
+                levels: config.levels,
+            });
+        }
+        if config.scale < MIN_PYRAMID_SCALE || config.scale > MAX_PYRAMID_SCALE {
+            return Err(Error::BadScale);
+        }
+        let needed = pyramid_storage_bytes(width, height, config.levels, config.scale);
+        if storage.len() < needed {
+            return Err(Error::BufferTooSmall {
+                needed,
+                given: storage.len(),
+            });
+        }
+        let mut sizes = [(0, 0); MAX_PYRAMID_LEVELS];
+        let mut offsets = [0; MAX_PYRAMID_LEVELS];
+        let mut offset = 0;
+        for (l, (size, off)) in sizes
+            .iter_mut()
+            .zip(offsets.iter_mut())
+            .take(config.levels)
+            .enumerate()
+        {
+            *size = level_size(width, height, config.scale, l);
+            *off = offset;
+            offset += size.0 * size.1;
+        }
+        storage.fill(0);
+        Ok(Self {
+            storage,
+            levels: config.levels,
+            scale: config.scale,
+            sizes,
+            offsets,
+        })
+    }
+
+    /// Rebuilds every level from a new frame of the size this pyramid was made for.
+    pub fn rebuild(&mut self, src: &ImageView<'_>) -> Result<(), Error> {
+        if (src.width(), src.height()) != self.sizes[0] {
+            return Err(Error::SizeMismatch);
+        }
+        let levels_end = self.offsets[self.levels - 1]
+            + self.sizes[self.levels - 1].0 * self.sizes[self.levels - 1].1;
+        let (level_bytes, ring) = self.storage.split_at_mut(levels_end);
+        {
+            let (w, h) = self.sizes[0];
+            let dst = level_bytes.get_mut(..w * h).ok_or(Error::SizeMismatch)?;
+            ImageViewMut::packed(dst, w, h)?.copy_from(src)?;
+        }
+        for l in 1..self.levels {
+            let (head, tail) = level_bytes.split_at_mut(self.offsets[l]);
+            let (sw, sh) = self.sizes[l - 1];
+            let (dw, dh) = self.sizes[l];
+            let src_bytes = head
+                .get(self.offsets[l - 1]..self.offsets[l - 1] + sw * sh)
+                .ok_or(Error::SizeMismatch)?;
+            let dst_bytes = tail.get_mut(..dw * dh).ok_or(Error::SizeMismatch)?;
+            let srcv = ImageView::packed(src_bytes, sw, sh)?;
+            let mut dstv = ImageViewMut::packed(dst_bytes, dw, dh)?;
+            downsample(&srcv, &mut dstv, self.scale, ring);
+        }
+        Ok(())
+    }
+
+    /// Number of levels.
+    pub fn levels(&self) -> usize {
+        self.levels
+    }
+
+    /// Scale between consecutive levels.
+    pub fn scale(&self) -> U16F16 {
+        self.scale
+    }
+
+    /// Level `l`, or `None` when `l >= levels()`.
+    pub fn level(&self, l: usize) -> Option<ImageView<'_>> {
+        if l >= self.levels {
+            return None;
+        }
+        let (w, h) = self.sizes[l];
+        let off = self.offsets[l];
+        let bytes = self.storage.get(off..off + w * h)?;
+        ImageView::packed(bytes, w, h).ok()
+    }
+
+    /// Size `(width, height)` of level `l`, or `None` when `l >= levels()`.
+    pub fn level_size(&self, l: usize) -> Option<(usize, usize)> {
+        (l < self.levels).then(|| self.sizes[l])
+    }
+
+    /// Maps integer pixel `(x, y)` of level `l` to level-0 pixel coordinates, aligning pixel
+    /// centres: `x0 = (x + 0.5) / s^l - 0.5`.
+    pub fn to_level0(&self, l: usize, x: usize, y: usize) -> (I16F16, I16F16) {
+        to_level0(self.scale, l, x, y)
+    }
+}
+
+/// Maps integer pixel `(x, y)` of level `l` of a pyramid at `scale` to level-0 coordinates:
+/// `x0 = (x + 0.5) / s^l - 0.5`, with `1 / s^l` rounded to Q16.
+pub fn to_level0(scale: U16F16, l: usize, x: usize, y: usize) -> (I16F16, I16F16) {
+    let s = u64::from(level_scale_q16(scale, l).max(1));
+    let inv = ((1u64 << 32) + s / 2) / s; // 1 / s^l in Q16
+    let map = |v: usize| -> I16F16 {
+        let v = v.min(MAX_IMAGE_DIM) as u64; // lossless: MAX_IMAGE_DIM fits every type here
+        let q = ((2 * v + 1) * inv) / 2; // (v + 0.5) / s^l in Q16
+        let q = i64::try_from(q).unwrap_or(i64::MAX) - 32_768;
+        I16F16::from_bits(i32::try_from(q).unwrap_or(i32::MAX))
+    };
+    (map(x), map(y))
+}
+
+/// Sample position of destination index `i` in the source: `(i + 0.5) * inv - 0.5` in Q16.
+#[inline]
+fn sample_pos_q16(i: usize, inv_q16: u64) -> (usize, u32) {
+    let q = (((2 * i as u64 + 1) * inv_q16) / 2).saturating_sub(32_768);
+    ((q >> 16) as usize, ((q >> 8) & 0xFF) as u32)
+}
+
+/// Filter taps for a sample at integer position `i` with Q8 fraction `f`: blur of half-width
+/// `r` followed by linear interpolation. Tap `j` applies to source index `i - r + j`,
+/// `j in 0..2r+2`. The weights sum to `kernel_sum * 256`.
+#[inline]
+fn taps(f: u32, r: usize, g: &[u32; 9]) -> [u32; MAX_TAPS] {
+    let mut w = [0u32; MAX_TAPS];
+    let n = 2 * r + 1;
+    for (j, wj) in w.iter_mut().enumerate().take(n + 1) {
+        let left = if j < n { g[j] * (256 - f) } else { 0 };
+        let right = if j >= 1 { g[j - 1] * f } else { 0 };
+        *wj = left + right;
+    }
+    w
+}
+
+/// Smooths and resamples `src` into `dst` (smaller) using `ring` as scratch; see the module doc.
+fn downsample(src: &ImageView<'_>, dst: &mut ImageViewMut<'_>, scale: U16F16, ring: &mut [u8]) {
+    let r = kernel_radius(scale);
+    let (g, gsum) = binomial(r);
+    let ntaps = 2 * r + 2;
+    let (sw, sh) = (src.width(), src.height());
+    let dw = dst.width();
+    let s = u64::from(scale.to_bits().max(1));
+    let inv = ((1u64 << 32) + s / 2) / s;
+    let shift_h = gsum.trailing_zeros(); // kernel sums are powers of two
+    let row_bytes = dw * 2;
+    let mut slot_row = [usize::MAX; MAX_TAPS];
+
+    for (dy, out) in dst.rows_mut().enumerate() {
+        let (iy, fy) = sample_pos_q16(dy, inv);
+        let wy = taps(fy, r, &g);
+        // Make sure rows iy-r ..= iy+r+1 (clamped) are in the ring.
+        let mut rows: [usize; MAX_TAPS] = [0; MAX_TAPS];
+        for (j, row) in rows.iter_mut().enumerate().take(ntaps) {
+            let sy = (iy + j).saturating_sub(r).min(sh - 1);
+            let slot = sy % ntaps;
+            if slot_row[slot] != sy {
+                if let (Some(src_row), Some(dst_row)) = (
+                    src.row(sy),
+                    ring.get_mut(slot * row_bytes..(slot + 1) * row_bytes),
+                ) {
+                    horizontal(src_row, dst_row, sw, inv, r, &g, shift_h);
+                }
+                slot_row[slot] = sy;
+            }
+            *row = slot;
+        }
+        // Vertical pass: sum the taps, round once (weights total gsum * 256, values Q8).
+        // Largest sum: 65280 * 65536 + 2^23 < 2^32, so u32 cannot overflow.
+        let shift_v = shift_h + 16;
+        let round = 1u32 << (shift_v - 1);
+        for (x, p) in out.iter_mut().enumerate() {
+            let mut acc = round;
+            for (j, &slot) in rows.iter().enumerate().take(ntaps) {
+                let at = slot * row_bytes + 2 * x;
+                let v = match ring.get(at..at + 2) {
+                    Some(b) => u32::from(u16::from_le_bytes([b[0], b[1]])),
+                    None => 0,
+                };
+                acc += wy[j] * v;
+            }
+            *p = (acc >> shift_v).min(255) as u8;
+        }
+    }
+}
+
+/// Horizontal pass of one source row: smoothed and resampled values with 8 fractional bits,
+/// stored as little-endian `u16` in `out`.
+fn horizontal(src: &[u8], out: &mut [u8], sw: usize, inv: u64, r: usize, g: &[u32; 9], shift: u32) {
+    let ntaps = 2 * r + 2;
+    for (x, o) in out.chunks_exact_mut(2).enumerate() {
+        let (ix, fx) = sample_pos_q16(x, inv);
+        let w = taps(fx, r, g);
+        let mut acc: u32 = 1 << (shift - 1);
+        if ix >= r && ix + r + 2 <= sw {
+            if let Some(win) = src.get(ix - r..ix + r + 2) {
+                for (&p, &wj) in win.iter().zip(w.iter()) {
+                    acc += u32::from(p) * wj;
+                }
+            }
+        } else {
+            for (j, &wj) in w.iter().enumerate().take(ntaps) {
+                let sx = (ix + j).saturating_sub(r).min(sw - 1);
+                acc += u32::from(src.get(sx).copied().unwrap_or(0)) * wj;
+            }
+        }
+        // acc <= 255 * gsum * 256 (+ rounding); after the shift it is at most 65280.
+        let v = (acc >> shift).min(u32::from(u16::MAX)) as u16;
+        o.copy_from_slice(&v.to_le_bytes());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::image::test_pattern;
+
+    #[test]
+    fn level_sizes_round_half_up() {
+        let s = crate::config::DEFAULT_PYRAMID_SCALE;
+        assert_eq!(level_size(640, 480, s, 0), (640, 480));
+        assert_eq!(level_size(640, 480, s, 1), (384, 288));
+        assert_eq!(level_size(640, 480, s, 2), (230, 173)); // 230.4, 172.8
+        assert_eq!(level_size(640, 480, s, 3), (138, 104)); // 138.24, 103.68
+        assert_eq!(level_size(320, 240, s, 1), (192, 144));
+        assert_eq!(level_size(320, 240, s, 3), (69, 52)); // 69.12, 51.84
+        assert_eq!(level_size(3, 3, s, 7), (1, 1));
+    }
+
+    #[test]
+    fn storage_bytes_and_errors() {
+        let cfg = PyramidConfig::default();
+        let n = pyramid_storage_bytes(64, 48, cfg.levels, cfg.scale);
+        let img = [0u8; 64 * 48];
+        let v = ImageView::packed(&img, 64, 48).unwrap();
+        let mut small = [0u8; 10];
+        assert!(matches!(
+            Pyramid::build(&v, &cfg, &mut small),
+            Err(Error::BufferTooSmall { .. })
+        ));
+        let mut storage = [0u8; 8192];
+        assert!(Pyramid::build(&v, &cfg, &mut storage[..n]).is_ok());
+        let bad_levels = PyramidConfig { levels: 9, ..cfg };
+        assert_eq!(
+            Pyramid::build(&v, &bad_levels, &mut storage).err(),
+            Some(Error::BadLevelCount { levels: 9 })
+        );
+        let bad_scale = PyramidConfig {
+            scale: U16F16::from_num(0.95),
+            ..cfg
+        };
+        assert_eq!(
+            Pyramid::build(&v, &bad_scale, &mut storage).err(),
+            Some(Error::BadScale)
+        );
+        assert_eq!(pyramid_storage_bytes(0, 48, 4, cfg.scale), 0);
+    }
+
+    #[test]
+    fn constant_image_stays_constant() {
+        for &scale in &[0.3, 0.45, 0.5, 0.6, 0.75, 0.9] {
+            let cfg = PyramidConfig {
+                levels: 5,
+                scale: U16F16::from_num(scale),
+            };
+            let img = vec![173u8; 97 * 61];
+            let v = ImageView::packed(&img, 97, 61).unwrap();
+            let mut storage = vec![0u8; pyramid_storage_bytes(97, 61, 5, cfg.scale)];
+            let p = Pyramid::build(&v, &cfg, &mut storage).unwrap();
+            for l in 0..5 {
+                let lv = p.level(l).unwrap();
+                assert!(
+                    lv.data().iter().all(|&x| x == 173),
+                    "scale {scale} level {l}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn mean_intensity_is_kept() {
+        let (w, h) = (320, 240);
+        let mut img = vec![0u8; w * h];
+        test_pattern::render(&mut ImageViewMut::packed(&mut img, w, h).unwrap(), 7);
+        let v = ImageView::packed(&img, w, h).unwrap();
+        let mean0 = v.sum() as f64 / (w * h) as f64;
+        for &scale in &[0.3, 0.5, 0.6, 0.9] {
+            let cfg = PyramidConfig {
+                levels: 4,
+                scale: U16F16::from_num(scale),
+            };
+            let mut storage = vec![0u8; pyramid_storage_bytes(w, h, 4, cfg.scale)];
+            let p = Pyramid::build(&v, &cfg, &mut storage).unwrap();
+            for l in 1..4 {
+                let lv = p.level(l).unwrap();
+                let mean = lv.sum() as f64 / (lv.width() * lv.height()) as f64;
+                assert!(
+                    (mean - mean0).abs() < 1.5,
+                    "scale {scale} level {l}: mean {mean} vs {mean0}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn linear_ramp_is_resampled_at_pixel_centres() {
+        // I(x) = 2x on level 0; level 1 at scale 0.5 samples x0 = 2x + 0.5, so I = 4x + 1
+        // (the blur keeps a linear ramp unchanged away from the borders).
+        let (w, h) = (100, 20);
+        let img: Vec<u8> = (0..w * h).map(|i| (2 * (i % w)) as u8).collect();
+        let v = ImageView::packed(&img, w, h).unwrap();
+        let cfg = PyramidConfig {
+            levels: 2,
+            scale: U16F16::from_num(0.5),
+        };
+        let mut storage = vec![0u8; pyramid_storage_bytes(w, h, 2, cfg.scale)];
+        let p = Pyramid::build(&v, &cfg, &mut storage).unwrap();
+        let l1 = p.level(1).unwrap();
+        for x in 3..45 {
+            let got = i32::from(l1.get(x, 5).unwrap());
+            assert!((got - (4 * x as i32 + 1)).abs() <= 1, "x {x}: {got}");
+        }
+    }
+
+    #[test]
+    fn to_level0_aligns_centres() {
+        let s = U16F16::from_num(0.5);
+        let (x, y) = to_level0(s, 1, 10, 0);
+        assert!((x.to_num::<f64>() - 20.5).abs() < 1e-3);
+        assert!((y.to_num::<f64>() - 0.5).abs() < 1e-3);
+        let (x, _) = to_level0(s, 0, 10, 0);
+        assert!((x.to_num::<f64>() - 10.0).abs() < 1e-4);
+    }
+}

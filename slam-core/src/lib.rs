@@ -1,0 +1,39 @@
+//! # slam-core
+//!
+//! The `#![no_std]`, heap-free core of a visual SLAM library for low-power robot boards. Every
+//! buffer is either bounded at compile time (a named capacity constant) or carved out of storage
+//! that the caller owns, for example a `static` array on firmware. Nothing here allocates, panics
+//! on input or depends on the host: the same code runs on x86 and on Cortex-M/Cortex-A targets and
+//! gives bit-identical integer results on all of them.
+//!
+//! ## Layers
+//!
+//! A frame flows top to bottom; each layer only uses the layers listed before it.
+//!
+//! 1. [`image`]: checked grayscale views with a stride ([`image::ImageView`],
+//!    [`image::ImageViewMut`]) and the fixed-point image [`image::Pyramid`] built into
+//!    caller storage sized by [`image::pyramid_storage_bytes`].
+//! 2. [`features`]: integer FAST-9 corners with OpenCV's score and 3x3 non-maximum suppression
+//!    ([`features::fast`]), intensity-centroid orientation ([`features::orientation`]), the
+//!    Shi-Tomasi minimum-eigenvalue score ([`features::shi_tomasi`]), grid spreading with a
+//!    feature cap ([`features::grid`]) and extraction over every pyramid level
+//!    ([`features::extractor`]).
+//!
+//! Parameters live in [`config`], each with its default and unit. Errors are values
+//! ([`Error`]); nothing in this crate panics on data it is given.
+//!
+//! ## Features
+//!
+//! - `defmt`: implements `defmt::Format` for the public types so that firmware can log them.
+#![cfg_attr(not(test), no_std)]
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+pub mod checksum;
+pub mod config;
+pub mod error;
+pub mod features;
+pub mod image;
+
+pub use error::Error;
