@@ -1,1 +1,21 @@
 //! Host platform crate (std): everything that touches files, the terminal or the heap.
+//!
+//! - [`dataset`]: TUM RGB-D, KITTI odometry and 7-Scenes folders, with a lazy frame iterator,
+//!   TUM list parsing and `associate.py`-exact association, cameras.
+//! - [`image`]: PNG/JPEG decoding to 8-bit gray (OpenCV's BT.601 luma) and depth in metres.
+//! - [`trajectory`]: TUM trajectory files in and out.
+//! - [`eval`]: ATE (Horn/Umeyama, SE(3) or Sim(3)) and RPE as the TUM benchmark defines them.
+//! - [`cli`]: pieces shared by the `slam` command's subcommands.
+//!
+//! Errors ([`Error`]) name the file, the line and what was expected; problems that can be worked
+//! around are returned as [`Warning`]s.
+#![deny(missing_docs)]
+
+pub mod cli;
+pub mod dataset;
+pub mod error;
+pub mod eval;
+pub mod image;
+pub mod trajectory;
+
+pub use error::{Error, Result, Warning};

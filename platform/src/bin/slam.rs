@@ -1,0 +1,144 @@
+//! The `slam` command: `slam eval GT EST` and `slam info DIR`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+use platform::cli::{print_warnings, DatasetArgs};
+use platform::dataset::info::DatasetInfo;
+use platform::eval::{evaluate, AteOptions, DeltaUnit, EvalOptions, RpeConvention, RpeOptions};
+use platform::trajectory::Trajectory;
+use platform::Result;
+
+/// Visual SLAM on TUM RGB-D, KITTI and 7-Scenes data: evaluation and dataset tools.
+#[derive(Debug, Parser)]
+#[command(name = "slam", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Evaluate an estimated trajectory against ground truth (ATE and RPE, TUM format files).
+    Eval(EvalArgs),
+    /// Summarise a dataset folder: frames, duration, rate, gaps, ground-truth coverage.
+    Info(InfoArgs),
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum UnitArg {
+    /// Poses of the estimate.
+    Frames,
+    /// Seconds.
+    Seconds,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ConventionArg {
+    /// E = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j), the TUM paper's and evo's.
+    Paper,
+    /// The literal product of TUM's evaluate_rpe.py.
+    TumScript,
+}
+
+#[derive(Debug, clap::Args)]
+struct EvalArgs {
+    /// Ground-truth trajectory (timestamp tx ty tz qx qy qz qw).
+    gt: PathBuf,
+    /// Estimated trajectory (same format).
+    est: PathBuf,
+    /// Align in Sim(3) (with scale) instead of SE(3), for monocular estimates.
+    #[arg(long)]
+    scale: bool,
+    /// RPE delta between the two poses of a pair.
+    #[arg(long, default_value_t = 1.0)]
+    delta: f64,
+    /// Unit of --delta.
+    #[arg(long, value_enum, default_value = "frames")]
+    delta_unit: UnitArg,
+    /// Largest timestamp difference of an associated pair, seconds.
+    #[arg(long, default_value_t = 0.02)]
+    max_diff: f64,
+    /// Time offset added to the estimate's stamps, seconds.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    offset: f64,
+    /// How the RPE error is multiplied out.
+    #[arg(long, value_enum, default_value = "paper")]
+    rpe_convention: ConventionArg,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+struct InfoArgs {
+    #[command(flatten)]
+    dataset: DatasetArgs,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+fn eval(args: &EvalArgs) -> Result<()> {
+    let (gt, gt_warnings) = Trajectory::read_tum_with_warnings(&args.gt)?;
+    let (est, est_warnings) = Trajectory::read_tum_with_warnings(&args.est)?;
+    print_warnings(&gt_warnings, 10);
+    print_warnings(&est_warnings, 10);
+    let options = EvalOptions {
+        ate: AteOptions {
+            max_difference: args.max_diff,
+            offset: args.offset,
+            with_scale: args.scale,
+        },
+        rpe: RpeOptions {
+            delta: args.delta,
+            unit: match args.delta_unit {
+                UnitArg::Frames => DeltaUnit::Frames,
+                UnitArg::Seconds => DeltaUnit::Seconds,
+            },
+            offset: args.offset,
+            scale: 1.0,
+            convention: match args.rpe_convention {
+                ConventionArg::Paper => RpeConvention::Paper,
+                ConventionArg::TumScript => RpeConvention::TumScript,
+            },
+        },
+    };
+    let report = evaluate(&gt, &est, &options)?;
+    if args.json {
+        println!("{:#}", report.to_json());
+    } else {
+        print!("{report}");
+    }
+    Ok(())
+}
+
+fn info(args: &InfoArgs) -> Result<()> {
+    let dataset = args.dataset.open()?;
+    print_warnings(&dataset.warnings, 10);
+    let info = DatasetInfo::of(&dataset);
+    if args.json {
+        println!("{:#}", info.to_json());
+    } else {
+        println!("folder            {}", dataset.root.display());
+        println!("{info}");
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Eval(a) => eval(a),
+        Command::Info(a) => info(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,214 @@
+//! KITTI odometry folders: `image_0/NNNNNN.png` (left gray camera), `times.txt` (one time in
+//! seconds a line), `calib.txt` (`P0: ` followed by the 12 values of the 3x4 projection) and the
+//! ground truth as `poses.txt` (12 values a line: the 3x4 camera-to-world matrix, row-major),
+//! `groundtruth.txt` (TUM format), or `../../poses/NN.txt` of the official layout.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
+
+use crate::dataset::camera::Camera;
+use crate::dataset::list::{parse_f64, split_fields};
+use crate::dataset::{folder_camera, Dataset, FrameRef, Layout};
+use crate::error::{read_text, Error, Result, Warning};
+use crate::image::image_size;
+use crate::trajectory::{StampedPose, Trajectory};
+
+/// Opens a KITTI odometry sequence folder.
+pub fn open(dir: &Path) -> Result<Dataset> {
+    let mut warnings = Vec::new();
+    let image_dir = dir.join("image_0");
+    let mut images: Vec<PathBuf> = std::fs::read_dir(&image_dir)
+        .map_err(|e| Error::io(&image_dir, e))?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x.eq_ignore_ascii_case("png")))
+        .collect();
+    images.sort();
+    if images.is_empty() {
+        return Err(Error::invalid(
+            &image_dir,
+            "no PNG image (expected NNNNNN.png files)",
+        ));
+    }
+
+    let times_path = dir.join("times.txt");
+    let times = read_times(&times_path)?;
+    if times.len() != images.len() {
+        warnings.push(Warning::file(
+            &times_path,
+            format!(
+                "{} times for {} images in image_0/: using the first {}",
+                times.len(),
+                images.len(),
+                times.len().min(images.len())
+            ),
+        ));
+    }
+    let frames: Vec<FrameRef> = images
+        .iter()
+        .zip(&times)
+        .map(|(p, &t)| FrameRef {
+            stamp: t,
+            image: p.clone(),
+            depth: None,
+        })
+        .collect();
+
+    let (camera, camera_source) = match folder_camera(dir)? {
+        Some(c) => (c, crate::dataset::camera::CAMERA_FILE_NAME.to_string()),
+        None => {
+            let calib = dir.join("calib.txt");
+            let (w, h) = image_size(&frames[0].image)?;
+            (read_calib(&calib, w, h)?, "calib.txt (P0)".to_string())
+        }
+    };
+
+    let ground_truth = read_ground_truth(dir, &times, &mut warnings)?;
+    Ok(Dataset {
+        layout: Layout::Kitti,
+        root: dir.to_path_buf(),
+        camera,
+        camera_source,
+        frames,
+        ground_truth,
+        depth_invalid: None,
+        warnings,
+    })
+}
+
+/// Reads `times.txt`: one time in seconds a line, ascending.
+pub fn read_times(path: &Path) -> Result<Vec<f64>> {
+    let text = read_text(path)?;
+    let mut out: Vec<f64> = Vec::new();
+    for (i, raw) in text.split('\n').enumerate() {
+        let Some(fields) = split_fields(raw) else {
+            continue;
+        };
+        if fields.is_empty() {
+            continue;
+        }
+        let t = (fields.len() == 1)
+            .then(|| parse_f64(fields[0]))
+            .flatten()
+            .filter(|t| t.is_finite())
+            .ok_or_else(|| Error::parse(path, i + 1, "one time in seconds", raw))?;
+        if out.last().is_some_and(|&prev| t <= prev) {
+            return Err(Error::parse(
+                path,
+                i + 1,
+                "a time later than the line before",
+                raw,
+            ));
+        }
+        out.push(t);
+    }
+    Ok(out)
+}
+
+/// Reads the `P0` row of `calib.txt` as a pinhole camera of the given size.
+pub fn read_calib(path: &Path, width: u32, height: u32) -> Result<Camera> {
+    let text = read_text(path)?;
+    for (i, raw) in text.split('\n').enumerate() {
+        let Some(fields) = split_fields(raw) else {
+            continue;
+        };
+        if fields.first() != Some(&"P0:") {
+            continue;
+        }
+        let p: Vec<f64> = fields[1..].iter().filter_map(|f| parse_f64(f)).collect();
+        if p.len() != 12 || fields.len() != 13 {
+            return Err(Error::parse(
+                path,
+                i + 1,
+                "`P0:` followed by 12 numbers",
+                raw,
+            ));
+        }
+        if p[0] <= 0.0 || p[5] <= 0.0 {
+            return Err(Error::parse(
+                path,
+                i + 1,
+                "positive focal lengths in P0",
+                raw,
+            ));
+        }
+        let mut cam = Camera::pinhole(width, height, p[0], p[5], p[2], p[6]);
+        cam.depth_factor = 1.0;
+        return Ok(cam);
+    }
+    Err(Error::invalid(
+        path,
+        "no `P0:` line (expected `P0: ` and 12 numbers)",
+    ))
+}
+
+/// Parses one row of 12 numbers as a 3x4 camera-to-world matrix.
+pub fn parse_pose_row(path: &Path, line: usize, raw: &str) -> Result<Isometry3<f64>> {
+    let fields = split_fields(raw).unwrap_or_default();
+    let v: Vec<f64> = fields.iter().filter_map(|f| parse_f64(f)).collect();
+    if fields.len() != 12 || v.len() != 12 || v.iter().any(|x| !x.is_finite()) {
+        return Err(Error::parse(
+            path,
+            line,
+            "12 numbers (a 3x4 pose matrix, row-major)",
+            raw,
+        ));
+    }
+    let m = Matrix3::new(v[0], v[1], v[2], v[4], v[5], v[6], v[8], v[9], v[10]);
+    rigid_from_parts(m, [v[3], v[7], v[11]])
+        .ok_or_else(|| Error::parse(path, line, "a rotation matrix in the 3x4 pose", raw))
+}
+
+/// A rigid transform from a 3x3 matrix that must be a rotation (to 1e-3) and a translation.
+pub(crate) fn rigid_from_parts(m: Matrix3<f64>, t: [f64; 3]) -> Option<Isometry3<f64>> {
+    let orth = (m.transpose() * m - Matrix3::identity()).abs().max();
+    if orth.is_nan() || orth >= 1e-3 || m.determinant() < 0.0 {
+        return None;
+    }
+    let r = Rotation3::from_matrix_eps(&m, 1e-12, 100, Rotation3::identity());
+    Some(Isometry3::from_parts(
+        Translation3::new(t[0], t[1], t[2]),
+        UnitQuaternion::from_rotation_matrix(&r),
+    ))
+}
+
+fn read_ground_truth(dir: &Path, times: &[f64], warnings: &mut Vec<Warning>) -> Result<Trajectory> {
+    let mut candidates = vec![dir.join("poses.txt")];
+    if let (Some(seq), Some(root)) = (dir.file_name(), dir.parent().and_then(|p| p.parent())) {
+        candidates.push(
+            root.join("poses")
+                .join(format!("{}.txt", seq.to_string_lossy())),
+        );
+    }
+    for path in candidates {
+        if !path.is_file() {
+            continue;
+        }
+        let text = read_text(&path)?;
+        let mut poses = Vec::new();
+        for (i, raw) in text.split('\n').enumerate() {
+            if split_fields(raw).is_none_or(|f| f.is_empty()) {
+                continue;
+            }
+            let pose = parse_pose_row(&path, i + 1, raw)?;
+            let Some(&stamp) = times.get(poses.len()) else {
+                warnings.push(Warning::at(
+                    &path,
+                    i + 1,
+                    "more poses than times: the rest is ignored",
+                ));
+                break;
+            };
+            poses.push(StampedPose { stamp, pose });
+        }
+        return Ok(Trajectory::from_poses(poses));
+    }
+    let tum = dir.join("groundtruth.txt");
+    if tum.is_file() {
+        let (t, w) = Trajectory::read_tum_with_warnings(&tum)?;
+        warnings.extend(w);
+        return Ok(t);
+    }
+    Ok(Trajectory::default())
+}

@@ -1,0 +1,201 @@
+//! Datasets on disk: TUM RGB-D, KITTI odometry and 7-Scenes folders, opened through one
+//! [`Dataset`] type whose frames are decoded lazily, one at a time, by [`FrameIter`].
+//!
+//! [`Dataset::open`] detects the layout of a folder ([`detect`]). The camera comes from the
+//! folder's `camera.txt` when present ([`camera::CAMERA_FILE_NAME`]), else from the layout's own
+//! calibration, else from a preset; [`Dataset::with_camera`] overrides it.
+
+pub mod associate;
+pub mod camera;
+pub mod detect;
+pub mod info;
+pub mod kitti;
+pub mod list;
+pub mod sevenscenes;
+pub mod tum;
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use crate::error::{Result, Warning};
+use crate::image::{load_depth, load_gray, DepthImage, GrayImage};
+use crate::trajectory::Trajectory;
+use camera::Camera;
+
+pub use detect::{detect_layout, Layout};
+
+/// The files of one frame, as listed by the dataset (nothing decoded yet).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameRef {
+    /// Timestamp of the image, in seconds.
+    pub stamp: f64,
+    /// The image file (colour or gray).
+    pub image: PathBuf,
+    /// The depth image associated with it, if any.
+    pub depth: Option<PathBuf>,
+}
+
+/// One decoded frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Position of the frame in the dataset, from 0.
+    pub index: usize,
+    /// Timestamp in seconds.
+    pub stamp: f64,
+    /// The image as 8-bit gray.
+    pub gray: GrayImage,
+    /// The depth in metres, when the dataset has one for this frame and it was asked for.
+    pub depth: Option<DepthImage>,
+}
+
+/// A dataset folder: its frames (listed, not decoded), camera and ground truth.
+#[derive(Debug, Clone)]
+pub struct Dataset {
+    /// The layout the folder was read as.
+    pub layout: Layout,
+    /// The folder.
+    pub root: PathBuf,
+    /// The camera used for the frames.
+    pub camera: Camera,
+    /// Where the camera came from, for people (`camera.txt`, `preset fr1`, ...).
+    pub camera_source: String,
+    /// The frames in time order.
+    pub frames: Vec<FrameRef>,
+    /// The ground truth (camera-to-world), empty when the folder has none.
+    pub ground_truth: Trajectory,
+    /// A raw depth value that means "missing" besides 0 (65535 in 7-Scenes).
+    pub depth_invalid: Option<u16>,
+    /// Problems met while reading the listing.
+    pub warnings: Vec<Warning>,
+}
+
+impl Dataset {
+    /// Opens a folder, detecting its layout.
+    pub fn open(dir: &Path) -> Result<Self> {
+        let layout = detect_layout(dir)?;
+        Self::open_as(dir, layout)
+    }
+
+    /// Opens a folder as the given layout.
+    pub fn open_as(dir: &Path, layout: Layout) -> Result<Self> {
+        match layout {
+            Layout::Tum => tum::open(dir),
+            Layout::Kitti => kitti::open(dir),
+            Layout::SevenScenes => sevenscenes::open(dir),
+        }
+    }
+
+    /// Replaces the camera (for `--camera`), keeping the dataset's depth factor.
+    pub fn with_camera(mut self, camera: Camera, source: impl Into<String>) -> Self {
+        self.camera = camera;
+        self.camera_source = source.into();
+        self
+    }
+
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// True when the dataset lists no frame.
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+
+    /// The frame timestamps, ascending.
+    pub fn stamps(&self) -> Vec<f64> {
+        self.frames.iter().map(|f| f.stamp).collect()
+    }
+
+    /// Decodes frame `index` (gray image, and depth when `with_depth` and available).
+    pub fn load_frame(&self, index: usize, with_depth: bool) -> Result<Frame> {
+        let r = self.frames.get(index).ok_or_else(|| {
+            crate::Error::data(format!(
+                "frame {index} asked for, but {} has {} frames",
+                self.root.display(),
+                self.frames.len()
+            ))
+        })?;
+        let gray = load_gray(&r.image)?;
+        let depth = match (&r.depth, with_depth) {
+            (Some(p), true) => Some(load_depth(p, self.camera.depth_factor, self.depth_invalid)?),
+            _ => None,
+        };
+        Ok(Frame {
+            index,
+            stamp: r.stamp,
+            gray,
+            depth,
+        })
+    }
+
+    /// A lazy iterator over the frames, with depth; each `next` decodes one frame.
+    pub fn frames(&self) -> FrameIter<'_> {
+        FrameIter {
+            dataset: self,
+            next: 0,
+            with_depth: true,
+        }
+    }
+}
+
+/// Iterates over a dataset's frames, decoding each only when it is asked for.
+#[derive(Debug, Clone)]
+pub struct FrameIter<'a> {
+    dataset: &'a Dataset,
+    next: usize,
+    with_depth: bool,
+}
+
+impl FrameIter<'_> {
+    /// Skips the depth images (monocular use).
+    pub fn without_depth(mut self) -> Self {
+        self.with_depth = false;
+        self
+    }
+}
+
+impl Iterator for FrameIter<'_> {
+    type Item = Result<Frame>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.next >= self.dataset.frames.len() {
+            return None;
+        }
+        let i = self.next;
+        self.next += 1;
+        Some(self.dataset.load_frame(i, self.with_depth))
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let n = self.dataset.frames.len() - self.next;
+        (n, Some(n))
+    }
+
+    fn nth(&mut self, n: usize) -> Option<Self::Item> {
+        self.next = self.next.saturating_add(n);
+        self.next()
+    }
+}
+
+impl ExactSizeIterator for FrameIter<'_> {}
+
+impl fmt::Display for Layout {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Layout::Tum => "TUM RGB-D",
+            Layout::Kitti => "KITTI odometry",
+            Layout::SevenScenes => "7-Scenes",
+        })
+    }
+}
+
+/// The folder's own `camera.txt`, if present.
+pub(crate) fn folder_camera(dir: &Path) -> Result<Option<Camera>> {
+    let p = dir.join(camera::CAMERA_FILE_NAME);
+    if p.is_file() {
+        Camera::read(&p).map(Some)
+    } else {
+        Ok(None)
+    }
+}
