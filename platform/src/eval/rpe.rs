@@ -114,9 +114,11 @@ pub fn find_closest_index(list: &[f64], t: f64) -> usize {
     best
 }
 
-/// The rotation angle of a rigid transform, radians (robust near 0 and pi).
+/// The rotation angle of a rigid transform in radians, `2 atan2(|v|, |w|)` of its quaternion:
+/// accurate near 0, where `acos` of the trace loses half the digits.
 fn angle(t: &Isometry3<f64>) -> f64 {
-    t.rotation.angle()
+    let q = t.rotation.quaternion();
+    2.0 * q.imag().norm().atan2(q.w.abs())
 }
 
 fn scaled(mut t: Isometry3<f64>, s: f64) -> Isometry3<f64> {

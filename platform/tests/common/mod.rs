@@ -1,0 +1,99 @@
+//! Helpers shared by the integration tests: the shared real data, a seeded Gaussian generator,
+//! trajectory perturbations and scratch folders.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use platform::trajectory::{StampedPose, Trajectory};
+
+/// `<manifest>/../../shared/data/<name>`, or `None` (with a skip message) when absent.
+pub fn shared(name: &str) -> Option<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/data")
+        .join(name);
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        eprintln!(
+            "SKIP: {} not found (the shared real data is absent outside CI)",
+            dir.display()
+        );
+        None
+    }
+}
+
+/// A fresh scratch folder for one test.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("platform-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Reads a shared ground-truth file.
+pub fn ground_truth(dataset: &str) -> Option<Trajectory> {
+    let dir = shared(dataset)?;
+    Some(Trajectory::read_tum(&dir.join("groundtruth.txt")).unwrap())
+}
+
+/// A small seeded generator (xorshift64*) with Box-Muller Gaussian samples.
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Rng(seed.max(1))
+    }
+    pub fn uniform(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let x = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D);
+        ((x >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    }
+    pub fn gauss(&mut self) -> f64 {
+        let (u, v) = (self.uniform(), self.uniform());
+        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+    }
+}
+
+/// Applies `f` to every pose.
+pub fn map_poses(
+    t: &Trajectory,
+    mut f: impl FnMut(usize, &StampedPose) -> StampedPose,
+) -> Trajectory {
+    Trajectory::from_poses(t.poses.iter().enumerate().map(|(i, p)| f(i, p)).collect())
+}
+
+/// The whole trajectory moved by a world transform `w` (and positions scaled by `s` first).
+pub fn world_transform(t: &Trajectory, w: Isometry3<f64>, s: f64) -> Trajectory {
+    map_poses(t, |_, p| {
+        let mut pose = p.pose;
+        pose.translation.vector *= s;
+        StampedPose {
+            stamp: p.stamp,
+            pose: w * pose,
+        }
+    })
+}
+
+/// Positions with 3-D Gaussian noise of `sigma` per axis.
+pub fn position_noise(t: &Trajectory, sigma: f64, seed: u64) -> Trajectory {
+    let mut rng = Rng::new(seed);
+    map_poses(t, |_, p| {
+        let mut pose = p.pose;
+        pose.translation.vector += Vector3::new(rng.gauss(), rng.gauss(), rng.gauss()) * sigma;
+        StampedPose {
+            stamp: p.stamp,
+            pose,
+        }
+    })
+}
+
+/// A rigid transform from a rotation vector and a translation.
+pub fn iso(rotvec: [f64; 3], t: [f64; 3]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(t[0], t[1], t[2]),
+        UnitQuaternion::from_scaled_axis(Vector3::from(rotvec)),
+    )
+}
