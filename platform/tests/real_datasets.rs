@@ -40,7 +40,7 @@ fn kitti07_reads_images_times_calibration_and_poses() {
             b.pose.rotation
         );
     }
-    let frame = d.frames().nth(0).unwrap().unwrap();
+    let frame = d.frames().next().unwrap().unwrap();
     assert_eq!((frame.gray.width, frame.gray.height), (1226, 370));
     assert!(frame.depth.is_none());
     assert_eq!(frame.gray.get(320, 240), Some(15));
@@ -93,9 +93,7 @@ fn seven_scenes_reads_jpeg_depth_poses_and_intrinsics() {
     );
     assert_eq!(d.ground_truth.len(), 300);
     let t = d.ground_truth.poses[0].pose.translation.vector;
-    assert!(
-        (t.x + 0.3404563400000000239).abs() < 1e-15 && (t.z - 0.2965691699999999931).abs() < 1e-15
-    );
+    assert!((t.x + 0.340_456_34).abs() < 1e-15 && (t.z - 0.296_569_17).abs() < 1e-15);
 
     let f = d.frames().next().unwrap().unwrap();
     let depth = f.depth.unwrap();
