@@ -79,6 +79,8 @@ pub fn read_file_list(path: &Path) -> Result<FileList> {
 pub fn parse_file_list(path: &Path, text: &str) -> Result<FileList> {
     let mut out = FileList::default();
     let mut index_of: std::collections::HashMap<u64, usize> = std::collections::HashMap::new();
+    let mut previous = f64::NEG_INFINITY;
+    let mut out_of_order: Option<usize> = None;
     for (i, raw) in text.split('\n').enumerate() {
         let line_no = i + 1;
         let Some(fields) = split_fields(raw) else {
@@ -113,6 +115,10 @@ pub fn parse_file_list(path: &Path, text: &str) -> Result<FileList> {
         if !stamp.is_finite() {
             return Err(Error::parse(path, line_no, "a finite timestamp", raw));
         }
+        if stamp < previous && out_of_order.is_none() {
+            out_of_order = Some(line_no);
+        }
+        previous = stamp;
         let entry = ListEntry {
             stamp,
             fields: fields[1..].iter().map(|s| s.to_string()).collect(),
@@ -138,7 +144,7 @@ pub fn parse_file_list(path: &Path, text: &str) -> Result<FileList> {
             }
         }
     }
-    if let Some(line) = first_out_of_order(&out.entries) {
+    if let Some(line) = out_of_order {
         out.warnings.push(Warning::at(
             path,
             line,
@@ -146,13 +152,6 @@ pub fn parse_file_list(path: &Path, text: &str) -> Result<FileList> {
         ));
     }
     Ok(out)
-}
-
-fn first_out_of_order(entries: &[ListEntry]) -> Option<usize> {
-    entries
-        .windows(2)
-        .find(|w| w[1].stamp < w[0].stamp)
-        .map(|w| w[1].line)
 }
 
 #[cfg(test)]
