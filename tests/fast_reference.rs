@@ -7,7 +7,7 @@
 //! a corner, which is how OpenCV defines it; it shares no code with the detector.
 
 use slam::slam_core::config::FastConfig;
-use slam::slam_core::features::fast::{self, fast_scratch_bytes, FastCorner};
+use slam::slam_core::features::fast::{self, fast_scratch_bytes, FastCorner, FastKernel};
 use slam::slam_core::image::test_pattern::{self, XorShift32};
 use slam::slam_core::image::{ImageView, ImageViewMut};
 
@@ -106,12 +106,18 @@ fn reference(img: &ImageView, cfg: &FastConfig) -> Vec<FastCorner> {
     out
 }
 
+/// Runs both segment-test kernels, checks they agree, and returns the corners.
 fn detect(img: &ImageView, cfg: &FastConfig) -> Vec<FastCorner> {
     let mut scratch = vec![0u8; fast_scratch_bytes(img.width())];
-    let mut out = Vec::new();
-    let n = fast::detect(img, cfg, &mut scratch, |c| out.push(c)).unwrap();
-    assert_eq!(n, out.len());
-    out
+    let mut results = Vec::new();
+    for kernel in [FastKernel::Blocks, FastKernel::Pixels] {
+        let mut out = Vec::new();
+        let n = fast::detect_with(img, cfg, kernel, &mut scratch, |c| out.push(c)).unwrap();
+        assert_eq!(n, out.len());
+        results.push(out);
+    }
+    assert_eq!(results[0], results[1], "the two kernels disagree");
+    results.pop().unwrap()
 }
 
 /// Random images of several kinds: uniform noise, blocky noise, test patterns, checkerboards

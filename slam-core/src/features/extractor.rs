@@ -93,11 +93,11 @@ impl<const C: usize> Extractor<C> {
         }
         fast_cfg.border_px = border;
         let mut sizes = [(0usize, 0usize); MAX_PYRAMID_LEVELS];
-        for l in 0..pyramid.levels().min(MAX_PYRAMID_LEVELS) {
+        for (l, size) in sizes.iter_mut().enumerate().take(pyramid.levels()) {
             let Some(img) = pyramid.level(l) else {
                 continue;
             };
-            sizes[l] = (img.width(), img.height());
+            *size = (img.width(), img.height());
             let level = u8::try_from(l).unwrap_or(u8::MAX);
             let candidates = &mut self.candidates;
             let ranking = cfg.ranking;

@@ -155,13 +155,124 @@ fn compass_test(
     }
 }
 
+/// Pixels per block of the exact segment test (one 128-bit vector of `u8`).
+const LANES: usize = 16;
+
+/// Row index (0 = `y - 3`) and column offset of each circle pixel, for block loads.
+const CIRCLE_ROW: [usize; 16] = [6, 6, 5, 4, 3, 2, 1, 0, 0, 0, 1, 2, 3, 4, 5, 6];
+/// Column offset of each circle pixel.
+const CIRCLE_DX: [isize; 16] = [0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -3, -3, -3, -2, -1];
+
+/// Segment test and score for the `LANES` pixels starting at column `x`, branch-free over
+/// fixed-size arrays so that LLVM vectorises it. Returns, per lane, `score + 1` for a corner
+/// and 0 otherwise, or `None` when the block does not fit in the rows.
+///
+/// For each circle pixel `k` the saturated differences `brighter[k] = p_k - c` and
+/// `darker[k] = c - p_k` are formed. A pixel is a bright corner exactly when some arc of 9 has
+/// its smallest `brighter` above `t`, so one quantity gives both the test and the score:
+/// `best = max over the 16 arcs of min over the arc`, found by doubling windows (minima over
+/// 2, 4, 8, then 9 consecutive pixels). The lane is a corner when `best > t`, and its OpenCV
+/// score is `best - 1`. A cheaper necessary condition runs first: an arc of 9 covers one
+/// pixel of every opposite pair `(k, k + 8)`, so `min over k of max(d_k, d_{k+8})` must
+/// exceed `t`; blocks where no lane passes it stop there.
+#[inline]
+fn block_scores(rows: &[&[u8]; 7], x: usize, t: u8) -> Option<[u8; LANES]> {
+    let c: [u8; LANES] = rows[3].get(x..x + LANES)?.try_into().ok()?;
+    let mut p = [[0u8; LANES]; 16];
+    for (pk, (&row, &dx)) in p.iter_mut().zip(CIRCLE_ROW.iter().zip(CIRCLE_DX.iter())) {
+        let start = x.checked_add_signed(dx)?;
+        *pk = rows.get(row)?.get(start..start + LANES)?.try_into().ok()?;
+    }
+    Some(block_kernel(&c, &p, t))
+}
+
+/// The branch-free body of [`block_scores`] on loaded pixels: `c` the centres, `p[k]` circle
+/// pixel `k` of every lane.
+#[inline]
+fn block_kernel(c: &[u8; LANES], p: &[[u8; LANES]; 16], t: u8) -> [u8; LANES] {
+    let mut brighter = [[0u8; LANES]; 16];
+    let mut darker = [[0u8; LANES]; 16];
+    for k in 0..16 {
+        for i in 0..LANES {
+            brighter[k][i] = p[k][i].saturating_sub(c[i]);
+            darker[k][i] = c[i].saturating_sub(p[k][i]);
+        }
+    }
+    let mut pairs_b = [0xFFu8; LANES];
+    let mut pairs_d = [0xFFu8; LANES];
+    for k in 0..8 {
+        for i in 0..LANES {
+            pairs_b[i] = pairs_b[i].min(brighter[k][i].max(brighter[k + 8][i]));
+            pairs_d[i] = pairs_d[i].min(darker[k][i].max(darker[k + 8][i]));
+        }
+    }
+    let mut possible = 0u8;
+    for i in 0..LANES {
+        possible |= u8::from(pairs_b[i].max(pairs_d[i]) > t);
+    }
+    if possible == 0 {
+        return [0; LANES];
+    }
+    let best_b = best_arc9(&brighter);
+    let best_d = best_arc9(&darker);
+    let mut out = [0u8; LANES];
+    for i in 0..LANES {
+        let best = best_b[i].max(best_d[i]);
+        // The stored value is score + 1 = best for a corner, 0 otherwise.
+        out[i] = if best > t { best } else { 0 };
+    }
+    out
+}
+
+/// Per lane, the largest over the 16 cyclic arcs of 9 of the smallest value on the arc.
+#[inline(always)]
+fn best_arc9(d: &[[u8; LANES]; 16]) -> [u8; LANES] {
+    let mut m2 = [[0u8; LANES]; 16];
+    let mut m4 = [[0u8; LANES]; 16];
+    let mut best = [0u8; LANES];
+    for k in 0..16 {
+        for i in 0..LANES {
+            m2[k][i] = d[k][i].min(d[(k + 1) % 16][i]);
+        }
+    }
+    for k in 0..16 {
+        for i in 0..LANES {
+            m4[k][i] = m2[k][i].min(m2[(k + 2) % 16][i]);
+        }
+    }
+    for k in 0..16 {
+        for i in 0..LANES {
+            let m8 = m4[k][i].min(m4[(k + 4) % 16][i]);
+            best[i] = best[i].max(m8.min(d[(k + 8) % 16][i]));
+        }
+    }
+    best
+}
+
+/// The exact segment test for one pixel, on bit masks (used for the pixels at the end of a
+/// row that do not fill a block).
+#[inline]
+fn pixel_segment_test(c: u8, circle: &[u8; 16], t: u8) -> bool {
+    let hi = c.saturating_add(t);
+    let lo = c.saturating_sub(t);
+    let mut bright = 0u32;
+    let mut dark = 0u32;
+    for (k, &p) in circle.iter().enumerate() {
+        bright |= u32::from(p > hi) << k;
+        dark |= u32::from(p < lo) << k;
+    }
+    has_arc9(bright) || has_arc9(dark)
+}
+
 /// Full test of the pixels of row `y` flagged by the compass test; writes `score + 1` for
-/// corners and 0 for other pixels into `scores` (one per pixel of the row).
+/// corners and 0 for other pixels into `scores` (one per pixel of the row). `flags[i]` is
+/// pixel `x0 + i`.
 fn score_row(
     img: &ImageView<'_>,
     y: usize,
     x0: usize,
     t: u8,
+    kernel: FastKernel,
     flags: &[u8],
     scores: &mut [u8],
 ) -> Option<()> {
@@ -176,37 +287,42 @@ fn score_row(
         img.row(y + 3)?,
     ];
     let center_row = rows[3];
-    let mut base = 0;
-    for chunk in flags.chunks(8) {
-        let mut word = [0u8; 8];
+    for (b, chunk) in flags.chunks(LANES).enumerate() {
+        let mut word = [0u8; LANES];
         if let Some(w) = word.get_mut(..chunk.len()) {
             w.copy_from_slice(chunk);
         }
-        if u64::from_le_bytes(word) != 0 {
-            for (i, &f) in chunk.iter().enumerate() {
-                if f == 0 {
-                    continue;
+        if u128::from_le_bytes(word) == 0 {
+            continue;
+        }
+        let x = x0 + b * LANES;
+        let block = if kernel == FastKernel::Blocks && chunk.len() == LANES {
+            block_scores(&rows, x, t)
+        } else {
+            None
+        };
+        match block {
+            Some(stored) => {
+                if let Some(dst) = scores.get_mut(x..x + LANES) {
+                    dst.copy_from_slice(&stored);
                 }
-                let x = x0 + base + i;
-                let c = *center_row.get(x)?;
-                let circle = circle_at(&rows, x)?;
-                let hi = c.saturating_add(t);
-                let lo = c.saturating_sub(t);
-                let mut bright = 0u32;
-                let mut dark = 0u32;
-                for (k, &p) in circle.iter().enumerate() {
-                    bright |= u32::from(p > hi) << k;
-                    dark |= u32::from(p < lo) << k;
-                }
-                if has_arc9(bright) || has_arc9(dark) {
-                    if let Some(s) = scores.get_mut(x) {
-                        // Stored as score + 1 (at most 255), so that 0 means "no corner".
-                        *s = score_from_circle(c, &circle).saturating_add(1);
+            }
+            None => {
+                for (i, &f) in chunk.iter().enumerate() {
+                    if f == 0 {
+                        continue;
+                    }
+                    let c = *center_row.get(x + i)?;
+                    let circle = circle_at(&rows, x + i)?;
+                    if pixel_segment_test(c, &circle, t) {
+                        if let Some(s) = scores.get_mut(x + i) {
+                            // Stored as score + 1 (at most 255), so that 0 means "no corner".
+                            *s = score_from_circle(c, &circle).saturating_add(1);
+                        }
                     }
                 }
             }
         }
-        base += chunk.len();
     }
     Some(())
 }
@@ -229,30 +345,62 @@ fn suppress_row(
         return 0;
     }
     let score = |v: u8| v.saturating_sub(1);
-    for x in 1..n - 1 {
+    let mut x = 1;
+    while x + 1 < n {
+        // Most of a row holds no corner: skip 16 empty pixels at a time.
+        if let Some(chunk) = cur.get(x..x + 16) {
+            let mut word = [0u8; 16];
+            word.copy_from_slice(chunk);
+            if u128::from_le_bytes(word) == 0 {
+                x += 16;
+                continue;
+            }
+        }
         let stored = cur[x];
-        if stored <= 1 {
-            continue; // not a corner, or a corner of score 0
+        if stored > 1 {
+            // A corner of score >= 1 (a score of 0 never beats a neighbour).
+            let s = stored - 1;
+            let beats = s > score(cur[x - 1])
+                && s > score(cur[x + 1])
+                && s > score(prev[x - 1])
+                && s > score(prev[x])
+                && s > score(prev[x + 1])
+                && s > score(next[x - 1])
+                && s > score(next[x])
+                && s > score(next[x + 1]);
+            if beats {
+                sink(FastCorner {
+                    x: x as u16, // lossless: detect() rejects widths above u16::MAX
+                    y: y as u16,
+                    score: s,
+                });
+                count += 1;
+            }
         }
-        let s = stored - 1;
-        let beats = s > score(cur[x - 1])
-            && s > score(cur[x + 1])
-            && s > score(prev[x - 1])
-            && s > score(prev[x])
-            && s > score(prev[x + 1])
-            && s > score(next[x - 1])
-            && s > score(next[x])
-            && s > score(next[x + 1]);
-        if beats {
-            sink(FastCorner {
-                x: x as u16, // lossless: detect() rejects widths above u16::MAX
-                y: y as u16,
-                score: s,
-            });
-            count += 1;
-        }
+        x += 1;
     }
     count
+}
+
+/// How the exact segment test runs. Both give identical corners and scores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum FastKernel {
+    /// Blocks of 16 pixels tested and scored together, branch-free (vectorised where the
+    /// target has SIMD: x86-64 SSE2/AVX2, AArch64 NEON).
+    Blocks,
+    /// One candidate pixel at a time on bit masks (cheaper on scalar cores such as
+    /// Cortex-M, where a block would do 16 pixels of work for every candidate).
+    Pixels,
+}
+
+impl FastKernel {
+    /// The kernel [`detect`] uses on this target: `Blocks` with SIMD, `Pixels` without.
+    pub const DEFAULT: FastKernel = if cfg!(any(target_arch = "x86_64", target_arch = "aarch64")) {
+        FastKernel::Blocks
+    } else {
+        FastKernel::Pixels
+    };
 }
 
 /// Detects FAST-9 corners in `img` with `cfg`, calling `sink` for each one in row-major order.
@@ -262,6 +410,17 @@ fn suppress_row(
 pub fn detect(
     img: &ImageView<'_>,
     cfg: &FastConfig,
+    scratch: &mut [u8],
+    sink: impl FnMut(FastCorner),
+) -> Result<usize, Error> {
+    detect_with(img, cfg, FastKernel::DEFAULT, scratch, sink)
+}
+
+/// [`detect`] with an explicit segment-test kernel (for tests and benchmarks).
+pub fn detect_with(
+    img: &ImageView<'_>,
+    cfg: &FastConfig,
+    kernel: FastKernel,
     scratch: &mut [u8],
     mut sink: impl FnMut(FastCorner),
 ) -> Result<usize, Error> {
@@ -316,7 +475,7 @@ pub fn detect(
             let scores = score_rows
                 .get_mut(slot * w..(slot + 1) * w)
                 .ok_or(Error::BadParameter("scratch"))?;
-            if score_row(img, y, xs, t, flags, scores).is_none() {
+            if score_row(img, y, xs, t, kernel, flags, scores).is_none() {
                 scores.fill(0);
             }
         }

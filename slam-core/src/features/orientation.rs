@@ -89,9 +89,9 @@ mod tests {
         let u = disc_half_widths(15);
         assert_eq!(&u[..4], &[15, 14, 14, 14]);
         assert_eq!(u[15], 0);
-        for v in 0..=15 {
-            assert!(u[v] * u[v] + v * v <= 225);
-            assert!((u[v] + 1) * (u[v] + 1) + v * v > 225);
+        for (v, &uv) in u.iter().enumerate().take(16) {
+            assert!(uv * uv + v * v <= 225);
+            assert!((uv + 1) * (uv + 1) + v * v > 225);
         }
     }
 
