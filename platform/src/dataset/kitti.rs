@@ -54,6 +54,12 @@ pub fn open(dir: &Path) -> Result<Dataset> {
             depth: None,
         })
         .collect();
+    if frames.is_empty() {
+        return Err(Error::invalid(
+            &times_path,
+            "no time listed (expected one time in seconds a line)",
+        ));
+    }
 
     let (camera, camera_source) = match folder_camera(dir)? {
         Some(c) => (c, crate::dataset::camera::CAMERA_FILE_NAME.to_string()),
