@@ -16,15 +16,18 @@
 //! coarser grid cannot represent (`[1 2 1] / 4` at the default scale 0.6, OpenCV's
 //! `pyrDown` kernel `[1 4 6 4 1] / 16` at 0.5). Blur and bilinear sampling are folded into one
 //! separable filter of `n + 2` taps with integer weights (Q8 sample fraction times the kernel
-//! integers); borders replicate the edge pixel. The horizontal pass keeps 8 fractional bits in
-//! a ring of `n + 2` rows (the only scratch), and the vertical pass rounds once at the end, so
-//! the whole computation is exact integer arithmetic and bit-identical on every target.
+//! integers); borders replicate the edge pixel. For each output row the vertical pass combines
+//! `n + 2` source rows into one row of 16-bit values with 8 fractional bits (the only
+//! scratch), contiguous and vectorised; the horizontal pass samples that row and rounds once
+//! at the end. The whole computation is exact integer arithmetic, bit-identical on every
+//! target.
 //!
 //! ## Storage
 //!
 //! [`pyramid_storage_bytes`] gives the bytes a configuration needs: every level packed
-//! (`stride == width`), level after level, followed by the ring of `(n + 2)` rows of
-//! `width_1` 16-bit values. Level 0 is copied in, so the pyramid does not borrow the frame.
+//! (`stride == width`), level after level, followed by one row of `width_0` 16-bit values
+//! (`2 * width_0` bytes) when there is more than one level. Level 0 is copied in, so the
+//! pyramid does not borrow the frame.
 
 use fixed::types::{I16F16, U16F16};
 
@@ -36,8 +39,6 @@ use crate::Error;
 
 /// One in Q16.
 const ONE_Q16: u32 = 1 << 16;
-/// Largest number of filter taps (kernel of 9 plus one for bilinear sampling).
-const MAX_TAPS: usize = 10;
 
 /// `s^level` in Q16, rounded half up at every multiplication.
 pub const fn level_scale_q16(scale: U16F16, level: usize) -> u32 {
@@ -116,15 +117,9 @@ pub const fn pyramid_storage_bytes(
         l += 1;
     }
     if levels > 1 {
-        let (w1, _) = level_size(width, height, scale, 1);
-        total += ring_rows(scale) * w1 * 2;
+        total += 2 * width; // one row of 16-bit intermediate values
     }
     total
-}
-
-/// Rows in the resampling ring for `scale`.
-const fn ring_rows(scale: U16F16) -> usize {
-    2 * kernel_radius(scale) + 2
 }
 
 /// An image pyramid whose levels live in storage the caller owns.
@@ -208,7 +203,7 @@ impl<'s> Pyramid<'s> {
         }
         let levels_end = self.offsets[self.levels - 1]
             + self.sizes[self.levels - 1].0 * self.sizes[self.levels - 1].1;
-        let (level_bytes, ring) = self.storage.split_at_mut(levels_end);
+        let (level_bytes, row) = self.storage.split_at_mut(levels_end);
         {
             let (w, h) = self.sizes[0];
             let dst = level_bytes.get_mut(..w * h).ok_or(Error::SizeMismatch)?;
@@ -224,7 +219,7 @@ impl<'s> Pyramid<'s> {
             let dst_bytes = tail.get_mut(..dw * dh).ok_or(Error::SizeMismatch)?;
             let srcv = ImageView::packed(src_bytes, sw, sh)?;
             let mut dstv = ImageViewMut::packed(dst_bytes, dw, dh)?;
-            downsample(&srcv, &mut dstv, self.scale, ring);
+            downsample(&srcv, &mut dstv, self.scale, row);
         }
         Ok(())
     }
@@ -283,95 +278,93 @@ fn sample_pos_q16(i: usize, inv_q16: u64) -> (usize, u32) {
     ((q >> 16) as usize, ((q >> 8) & 0xFF) as u32)
 }
 
-/// Filter taps for a sample at integer position `i` with Q8 fraction `f`: blur of half-width
-/// `r` followed by linear interpolation. Tap `j` applies to source index `i - r + j`,
-/// `j in 0..2r+2`. The weights sum to `kernel_sum * 256`.
-#[inline]
-fn taps(f: u32, r: usize, g: &[u32; 9]) -> [u32; MAX_TAPS] {
-    let mut w = [0u32; MAX_TAPS];
-    let n = 2 * r + 1;
-    for (j, wj) in w.iter_mut().enumerate().take(n + 1) {
-        let left = if j < n { g[j] * (256 - f) } else { 0 };
+/// Smooths and resamples `src` into `dst` (smaller) using `row` as scratch (one row of
+/// `src.width()` 16-bit values); see the module doc.
+fn downsample(src: &ImageView<'_>, dst: &mut ImageViewMut<'_>, scale: U16F16, row: &mut [u8]) {
+    match kernel_radius(scale) {
+        1 => downsample_taps::<4>(src, dst, scale, row),
+        2 => downsample_taps::<6>(src, dst, scale, row),
+        3 => downsample_taps::<8>(src, dst, scale, row),
+        _ => downsample_taps::<10>(src, dst, scale, row),
+    }
+}
+
+/// Filter weights of `T = 2r + 2` taps for a sample at Q8 fraction `f` (blur of half-width `r` followed by linear interpolation: tap `j` applies to source index `i - r + j`, and the weights sum to the kernel sum times 256).
+#[inline(always)]
+fn weights<const T: usize>(f: u32, g: &[u32; 9]) -> [u32; T] {
+    let mut w = [0u32; T];
+    for (j, wj) in w.iter_mut().enumerate() {
+        let left = if j + 1 < T { g[j] * (256 - f) } else { 0 };
         let right = if j >= 1 { g[j - 1] * f } else { 0 };
         *wj = left + right;
     }
     w
 }
 
-/// Smooths and resamples `src` into `dst` (smaller) using `ring` as scratch; see the module doc.
-fn downsample(src: &ImageView<'_>, dst: &mut ImageViewMut<'_>, scale: U16F16, ring: &mut [u8]) {
-    let r = kernel_radius(scale);
+/// [`downsample`] for a filter of `T` taps. The vertical pass comes first: for each output
+/// row, `T` source rows are combined pixel by pixel (contiguous, vectorised) into one row of
+/// 16-bit values with 8 fractional bits; the horizontal pass then samples that row.
+fn downsample_taps<const T: usize>(
+    src: &ImageView<'_>,
+    dst: &mut ImageViewMut<'_>,
+    scale: U16F16,
+    row: &mut [u8],
+) {
+    let r = (T - 2) / 2;
     let (g, gsum) = binomial(r);
-    let ntaps = 2 * r + 2;
     let (sw, sh) = (src.width(), src.height());
-    let dw = dst.width();
     let s = u64::from(scale.to_bits().max(1));
     let inv = ((1u64 << 32) + s / 2) / s;
-    let shift_h = gsum.trailing_zeros(); // kernel sums are powers of two
-    let row_bytes = dw * 2;
-    let mut slot_row = [usize::MAX; MAX_TAPS];
-
+    let shift_v = gsum.trailing_zeros(); // kernel sums are powers of two
+    let shift_h = shift_v + 16;
+    let Some(mid) = row.get_mut(..2 * sw) else {
+        return;
+    };
     for (dy, out) in dst.rows_mut().enumerate() {
         let (iy, fy) = sample_pos_q16(dy, inv);
-        let wy = taps(fy, r, &g);
-        // Make sure rows iy-r ..= iy+r+1 (clamped) are in the ring.
-        let mut rows: [usize; MAX_TAPS] = [0; MAX_TAPS];
-        for (j, row) in rows.iter_mut().enumerate().take(ntaps) {
+        let wy = weights::<T>(fy, &g);
+        let mut rows: [&[u8]; T] = [&[]; T];
+        for (j, rj) in rows.iter_mut().enumerate() {
             let sy = (iy + j).saturating_sub(r).min(sh - 1);
-            let slot = sy % ntaps;
-            if slot_row[slot] != sy {
-                if let (Some(src_row), Some(dst_row)) = (
-                    src.row(sy),
-                    ring.get_mut(slot * row_bytes..(slot + 1) * row_bytes),
-                ) {
-                    horizontal(src_row, dst_row, sw, inv, r, &g, shift_h);
+            *rj = src.row(sy).and_then(|x| x.get(..sw)).unwrap_or(&[]);
+        }
+        if rows.iter().any(|rj| rj.len() != sw) {
+            continue;
+        }
+        // Vertical: weights total gsum * 256, so the result has 8 fractional bits.
+        // Largest value: 255 * 65536 + rounding < 2^32.
+        let round_v = 1u32 << (shift_v - 1);
+        for (x, m) in mid.chunks_exact_mut(2).enumerate() {
+            let mut acc = round_v;
+            for j in 0..T {
+                acc += wy[j] * u32::from(rows[j][x]);
+            }
+            let v = (acc >> shift_v).min(u32::from(u16::MAX)) as u16;
+            m.copy_from_slice(&v.to_le_bytes());
+        }
+        // Horizontal: largest sum 65280 * 65536 + 2^23 < 2^32.
+        let round_h = 1u32 << (shift_h - 1);
+        for (x, o) in out.iter_mut().enumerate() {
+            let (ix, fx) = sample_pos_q16(x, inv);
+            let wx = weights::<T>(fx, &g);
+            let mut acc = round_h;
+            if ix >= r && ix + T - r <= sw {
+                if let Some(win) = mid.get(2 * (ix - r)..2 * (ix - r + T)) {
+                    for (b, &wj) in win.chunks_exact(2).zip(wx.iter()) {
+                        acc += wj * u32::from(u16::from_le_bytes([b[0], b[1]]));
+                    }
                 }
-                slot_row[slot] = sy;
-            }
-            *row = slot;
-        }
-        // Vertical pass: sum the taps, round once (weights total gsum * 256, values Q8).
-        // Largest sum: 65280 * 65536 + 2^23 < 2^32, so u32 cannot overflow.
-        let shift_v = shift_h + 16;
-        let round = 1u32 << (shift_v - 1);
-        for (x, p) in out.iter_mut().enumerate() {
-            let mut acc = round;
-            for (j, &slot) in rows.iter().enumerate().take(ntaps) {
-                let at = slot * row_bytes + 2 * x;
-                let v = match ring.get(at..at + 2) {
-                    Some(b) => u32::from(u16::from_le_bytes([b[0], b[1]])),
-                    None => 0,
-                };
-                acc += wy[j] * v;
-            }
-            *p = (acc >> shift_v).min(255) as u8;
-        }
-    }
-}
-
-/// Horizontal pass of one source row: smoothed and resampled values with 8 fractional bits,
-/// stored as little-endian `u16` in `out`.
-fn horizontal(src: &[u8], out: &mut [u8], sw: usize, inv: u64, r: usize, g: &[u32; 9], shift: u32) {
-    let ntaps = 2 * r + 2;
-    for (x, o) in out.chunks_exact_mut(2).enumerate() {
-        let (ix, fx) = sample_pos_q16(x, inv);
-        let w = taps(fx, r, g);
-        let mut acc: u32 = 1 << (shift - 1);
-        if ix >= r && ix + r + 2 <= sw {
-            if let Some(win) = src.get(ix - r..ix + r + 2) {
-                for (&p, &wj) in win.iter().zip(w.iter()) {
-                    acc += u32::from(p) * wj;
+            } else {
+                for (j, &wj) in wx.iter().enumerate() {
+                    let sx = (ix + j).saturating_sub(r).min(sw - 1);
+                    let v = mid
+                        .get(2 * sx..2 * sx + 2)
+                        .map_or(0, |b| u16::from_le_bytes([b[0], b[1]]));
+                    acc += wj * u32::from(v);
                 }
             }
-        } else {
-            for (j, &wj) in w.iter().enumerate().take(ntaps) {
-                let sx = (ix + j).saturating_sub(r).min(sw - 1);
-                acc += u32::from(src.get(sx).copied().unwrap_or(0)) * wj;
-            }
+            *o = (acc >> shift_h).min(255) as u8;
         }
-        // acc <= 255 * gsum * 256 (+ rounding); after the shift it is at most 65280.
-        let v = (acc >> shift).min(u32::from(u16::MAX)) as u16;
-        o.copy_from_slice(&v.to_le_bytes());
     }
 }
 
