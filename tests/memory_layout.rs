@@ -1,0 +1,85 @@
+//! `memory-layout.md` must state the sizes the code actually uses: this test recomputes every
+//! buffer of the table at 320x240 and 640x480 from the size functions and types, and fails
+//! when a documented figure is stale.
+
+use std::mem::size_of;
+
+use slam::slam_core::config::{PyramidConfig, MAX_CANDIDATES};
+use slam::slam_core::features::extractor::extractor_scratch_bytes;
+use slam::slam_core::features::grid::Candidate;
+use slam::slam_core::features::smoke::SMOKE_CANDIDATES;
+use slam::slam_core::features::{Extractor, Keypoint, KeypointBuffer};
+use slam::slam_core::image::pyramid_storage_bytes;
+
+/// (row name in the table, bytes at 320x240, bytes at 640x480)
+fn rows() -> Vec<(&'static str, usize, usize)> {
+    let p = PyramidConfig::default();
+    vec![
+        (
+            "pyramid storage",
+            pyramid_storage_bytes(320, 240, p.levels, p.scale),
+            pyramid_storage_bytes(640, 480, p.levels, p.scale),
+        ),
+        ("FAST scratch", extractor_scratch_bytes(320), extractor_scratch_bytes(640)),
+        (
+            "extractor (candidate buffer)",
+            size_of::<Extractor<SMOKE_CANDIDATES>>(),
+            size_of::<Extractor<MAX_CANDIDATES>>(),
+        ),
+        (
+            "keypoint buffer",
+            size_of::<KeypointBuffer<500>>(),
+            size_of::<KeypointBuffer<500>>(),
+        ),
+    ]
+}
+
+fn fmt(n: usize) -> String {
+    let s = n.to_string();
+    let mut out = String::new();
+    for (i, c) in s.chars().enumerate() {
+        if i > 0 && (s.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+#[test]
+fn memory_layout_md_matches_the_code() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/memory-layout.md");
+    let doc = std::fs::read_to_string(path).expect("memory-layout.md at the top level");
+    assert_eq!(size_of::<Keypoint>(), 12, "Keypoint size changed: update memory-layout.md");
+    assert_eq!(size_of::<Candidate>(), 20, "Candidate size changed: update memory-layout.md");
+    for (name, a, b) in rows() {
+        println!("{name}: {} / {}", fmt(a), fmt(b));
+    }
+    let mut total = (0, 0);
+    for (name, a, b) in rows() {
+        let line = doc
+            .lines()
+            .find(|l| l.starts_with(&format!("| {name} |")))
+            .unwrap_or_else(|| panic!("{path}: no table row starting with `| {name} |`"));
+        for v in [a, b] {
+            assert!(
+                line.contains(&format!("| {} |", fmt(v))),
+                "{path}: row `{name}` should state {} bytes: {line}",
+                fmt(v)
+            );
+        }
+        total = (total.0 + a, total.1 + b);
+    }
+    let line = doc
+        .lines()
+        .find(|l| l.starts_with("| **total** |"))
+        .unwrap_or_else(|| panic!("{path}: no `| **total** |` row"));
+    for v in [total.0, total.1] {
+        assert!(
+            line.contains(&format!("**{}**", fmt(v))),
+            "{path}: total should be {}: {line}",
+            fmt(v)
+        );
+    }
+    println!("total: {} / {}", fmt(total.0), fmt(total.1));
+}
