@@ -215,3 +215,26 @@ fn kitti_and_seven_scenes_problems_are_reported() {
         .iter()
         .any(|w| w.message.contains("7-Scenes default")));
 }
+
+#[test]
+fn a_camera_file_in_the_folder_wins_and_gaps_are_reported() {
+    let dir = tum_folder("camera-file");
+    let fr2 = platform::dataset::camera::Camera::preset("fr2").unwrap();
+    fr2.write(&dir.join("camera.txt")).unwrap();
+    std::fs::write(
+        dir.join("rgb.txt"),
+        "1.0 rgb/1.png\n1.1 rgb/2.png\n1.2 rgb/2.png\n1.9 rgb/2.png\n2.0 rgb/2.png\n",
+    )
+    .unwrap();
+    let d = Dataset::open(&dir).unwrap();
+    assert_eq!(d.camera, fr2);
+    assert_eq!(d.camera_source, "camera.txt");
+    let info = platform::dataset::info::DatasetInfo::of(&d);
+    assert_eq!(info.frames, 5);
+    assert_eq!(info.gaps.len(), 1);
+    assert_eq!(info.gaps[0].after_index, 2);
+    assert!((info.gaps[0].seconds - 0.7).abs() < 1e-9);
+    assert!((info.rate - 4.0).abs() < 1e-9);
+    assert_eq!(info.gt_coverage, 0.0);
+    assert!(info.to_string().contains("1 longer than twice the median"));
+}

@@ -1,5 +1,5 @@
 //! Trajectory evaluation as the TUM RGB-D benchmark defines it: absolute trajectory error after
-//! Horn/Umeyama alignment ([`ate`]) and relative pose error over a fixed delta ([`rpe`]).
+//! Horn/Umeyama alignment ([`ate()`]) and relative pose error over a fixed delta ([`rpe()`]).
 
 pub mod align;
 pub mod ate;
