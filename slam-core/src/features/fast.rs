@@ -132,26 +132,29 @@ fn compass_test(
     {
         let hi = c.saturating_add(t);
         let lo = c.saturating_sub(t);
+        // Non-zero exactly when the pixel is brighter than c + t (darker than c - t).
         let (b0, b4, b8, b12) = (
-            u8::from(bt > hi),
-            u8::from(rt > hi),
-            u8::from(tp > hi),
-            u8::from(lf > hi),
+            bt.saturating_sub(hi),
+            rt.saturating_sub(hi),
+            tp.saturating_sub(hi),
+            lf.saturating_sub(hi),
         );
         let (d0, d4, d8, d12) = (
-            u8::from(bt < lo),
-            u8::from(rt < lo),
-            u8::from(tp < lo),
-            u8::from(lf < lo),
+            lo.saturating_sub(bt),
+            lo.saturating_sub(rt),
+            lo.saturating_sub(tp),
+            lo.saturating_sub(lf),
         );
-        *f = (b0 & b4)
-            | (b4 & b8)
-            | (b8 & b12)
-            | (b12 & b0)
-            | (d0 & d4)
-            | (d4 & d8)
-            | (d8 & d12)
-            | (d12 & d0);
+        // min(a, b) is non-zero exactly when both are: two neighbouring compass pixels.
+        *f = b0
+            .min(b4)
+            .max(b4.min(b8))
+            .max(b8.min(b12))
+            .max(b12.min(b0))
+            .max(d0.min(d4))
+            .max(d4.min(d8))
+            .max(d8.min(d12))
+            .max(d12.min(d0));
     }
 }
 
@@ -177,19 +180,29 @@ const CIRCLE_DX: [isize; 16] = [0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -3, -3, -3, -
 /// exceed `t`; blocks where no lane passes it stop there.
 #[inline]
 fn block_scores(rows: &[&[u8]; 7], x: usize, t: u8) -> Option<[u8; LANES]> {
-    let c: [u8; LANES] = rows[3].get(x..x + LANES)?.try_into().ok()?;
-    let mut p = [[0u8; LANES]; 16];
-    for (pk, (&row, &dx)) in p.iter_mut().zip(CIRCLE_ROW.iter().zip(CIRCLE_DX.iter())) {
-        let start = x.checked_add_signed(dx)?;
-        *pk = rows.get(row)?.get(start..start + LANES)?.try_into().ok()?;
+    let c: &[u8; LANES] = rows[3].get(x..x + LANES)?.try_into().ok()?;
+    // Every circle pixel of the block lies inside the rows when these two hold.
+    let x0 = x.checked_sub(3)?;
+    let x1 = x + LANES + 3;
+    if rows.iter().any(|r| r.len() < x1) {
+        return None;
     }
-    Some(block_kernel(&c, &p, t))
+    let mut win: [&[u8]; 7] = [&[]; 7];
+    for (w, r) in win.iter_mut().zip(rows.iter()) {
+        *w = r.get(x0..x1)?;
+    }
+    let mut p: [&[u8; LANES]; 16] = [c; 16];
+    for (k, pk) in p.iter_mut().enumerate() {
+        let d = (CIRCLE_DX[k] + 3).unsigned_abs();
+        *pk = win[CIRCLE_ROW[k]].get(d..d + LANES)?.try_into().ok()?;
+    }
+    Some(block_kernel(c, &p, t))
 }
 
 /// The branch-free body of [`block_scores`] on loaded pixels: `c` the centres, `p[k]` circle
 /// pixel `k` of every lane.
-#[inline]
-fn block_kernel(c: &[u8; LANES], p: &[[u8; LANES]; 16], t: u8) -> [u8; LANES] {
+#[inline(always)]
+fn block_kernel(c: &[u8; LANES], p: &[&[u8; LANES]; 16], t: u8) -> [u8; LANES] {
     let mut brighter = [[0u8; LANES]; 16];
     let mut darker = [[0u8; LANES]; 16];
     for k in 0..16 {
@@ -288,11 +301,11 @@ fn score_row(
     ];
     let center_row = rows[3];
     for (b, chunk) in flags.chunks(LANES).enumerate() {
-        let mut word = [0u8; LANES];
-        if let Some(w) = word.get_mut(..chunk.len()) {
-            w.copy_from_slice(chunk);
-        }
-        if u128::from_le_bytes(word) == 0 {
+        let empty = match <[u8; LANES]>::try_from(chunk) {
+            Ok(word) => u128::from_le_bytes(word) == 0,
+            Err(_) => chunk.iter().all(|&f| f == 0),
+        };
+        if empty {
             continue;
         }
         let x = x0 + b * LANES;
@@ -328,58 +341,99 @@ fn score_row(
 }
 
 /// Emits the corners of row `y` whose score beats their 8 neighbours (`prev`, `next` are the
-/// score rows above and below; all rows hold `score + 1`, or 0 for non-corners).
+/// score rows above and below; all rows hold `score + 1`, or 0 for non-corners). `keep` is
+/// scratch of the row's width.
 ///
 /// As in OpenCV, a corner is kept when its score is strictly greater than each neighbour's,
-/// where a non-corner counts as score 0; so a corner of score 0 is always suppressed.
+/// where a non-corner counts as score 0; so a corner of score 0 is always suppressed. On the
+/// stored values this is `stored > max(1, largest neighbour)`, which a contiguous,
+/// vectorised pass computes for the whole row before the few survivors are emitted.
 fn suppress_row(
     y: usize,
     prev: &[u8],
     cur: &[u8],
     next: &[u8],
+    keep: &mut [u8],
     sink: &mut impl FnMut(FastCorner),
 ) -> usize {
-    let mut count = 0;
-    let n = cur.len().min(prev.len()).min(next.len());
-    if n < 3 {
+    let n = cur.len();
+    if n < 3 || prev.len() != n || next.len() != n || keep.len() < n {
         return 0;
     }
-    let score = |v: u8| v.saturating_sub(1);
+    let _ = keep;
+    let mut count = 0;
+    let mut emit = |x: usize, stored: u8| {
+        sink(FastCorner {
+            x: x as u16, // lossless: widths above u16::MAX are rejected
+            y: y as u16,
+            score: stored - 1,
+        });
+        count += 1;
+    };
+    // Pixels 1 ..= n - 2 in chunks of 16; empty chunks (most of them) are skipped at once.
     let mut x = 1;
     while x + 1 < n {
-        // Most of a row holds no corner: skip 16 empty pixels at a time.
-        if let Some(chunk) = cur.get(x..x + 16) {
-            let mut word = [0u8; 16];
-            word.copy_from_slice(chunk);
-            if u128::from_le_bytes(word) == 0 {
+        let block = cur
+            .get(x..x + 16)
+            .and_then(|c| <&[u8; 16]>::try_from(c).ok());
+        match (block, x + 17 <= n) {
+            (Some(cc), true) => {
+                if u128::from_le_bytes(*cc) != 0 {
+                    let keep = nms_block(
+                        &prev[x - 1..x + 17],
+                        &cur[x - 1..x + 17],
+                        &next[x - 1..x + 17],
+                    );
+                    for (j, (&k, &stored)) in keep.iter().zip(cc.iter()).enumerate() {
+                        if k != 0 {
+                            emit(x + j, stored);
+                        }
+                    }
+                }
                 x += 16;
-                continue;
+            }
+            _ => {
+                let stored = cur[x];
+                let around = prev[x - 1]
+                    .max(prev[x])
+                    .max(prev[x + 1])
+                    .max(cur[x - 1])
+                    .max(cur[x + 1])
+                    .max(next[x - 1])
+                    .max(next[x])
+                    .max(next[x + 1])
+                    .max(1);
+                if stored > around {
+                    emit(x, stored);
+                }
+                x += 1;
             }
         }
-        let stored = cur[x];
-        if stored > 1 {
-            // A corner of score >= 1 (a score of 0 never beats a neighbour).
-            let s = stored - 1;
-            let beats = s > score(cur[x - 1])
-                && s > score(cur[x + 1])
-                && s > score(prev[x - 1])
-                && s > score(prev[x])
-                && s > score(prev[x + 1])
-                && s > score(next[x - 1])
-                && s > score(next[x])
-                && s > score(next[x + 1]);
-            if beats {
-                sink(FastCorner {
-                    x: x as u16, // lossless: detect() rejects widths above u16::MAX
-                    y: y as u16,
-                    score: s,
-                });
-                count += 1;
-            }
-        }
-        x += 1;
     }
     count
+}
+
+/// Suppression of 16 pixels at once: `prev`, `cur`, `next` hold the 18 stored values from one
+/// pixel left of the block to one pixel right of it. Returns 1 where the pixel is kept.
+#[inline]
+fn nms_block(prev: &[u8], cur: &[u8], next: &[u8]) -> [u8; 16] {
+    let mut keep = [0u8; 16];
+    if prev.len() < 18 || cur.len() < 18 || next.len() < 18 {
+        return keep;
+    }
+    for i in 0..16 {
+        let around = prev[i]
+            .max(prev[i + 1])
+            .max(prev[i + 2])
+            .max(cur[i])
+            .max(cur[i + 2])
+            .max(next[i])
+            .max(next[i + 1])
+            .max(next[i + 2])
+            .max(1);
+        keep[i] = u8::from(cur[i + 1] > around);
+    }
+    keep
 }
 
 /// How the exact segment test runs. Both give identical corners and scores.
@@ -497,7 +551,7 @@ pub fn detect_with(
         }
         // Suppression of the previous row, now that its lower neighbour is known.
         if y > b {
-            emitted += suppress_at(score_rows, w, y - 1, &mut sink);
+            emitted += suppress_at(score_rows, flags_full, w, y - 1, &mut sink);
         }
         // Clear the slot that will be the row below the last one.
         if y + 1 == h - b {
@@ -505,18 +559,24 @@ pub fn detect_with(
             if let Some(r) = score_rows.get_mut(next * w..(next + 1) * w) {
                 r.fill(0);
             }
-            emitted += suppress_at(score_rows, w, y, &mut sink);
+            emitted += suppress_at(score_rows, flags_full, w, y, &mut sink);
         }
     }
     Ok(emitted)
 }
 
 /// Runs suppression on row `y` using the ring slots of `y - 1`, `y` and `y + 1`.
-fn suppress_at(score_rows: &[u8], w: usize, y: usize, sink: &mut impl FnMut(FastCorner)) -> usize {
+fn suppress_at(
+    score_rows: &[u8],
+    keep: &mut [u8],
+    w: usize,
+    y: usize,
+    sink: &mut impl FnMut(FastCorner),
+) -> usize {
     let slot = |r: usize| score_rows.get((r % 3) * w..(r % 3 + 1) * w);
     match (slot(y + 2), slot(y), slot(y + 1)) {
         // (y + 2) % 3 == (y - 1) % 3
-        (Some(prev), Some(cur), Some(next)) => suppress_row(y, prev, cur, next, sink),
+        (Some(prev), Some(cur), Some(next)) => suppress_row(y, prev, cur, next, keep, sink),
         _ => 0,
     }
 }
