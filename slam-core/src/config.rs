@@ -4,7 +4,7 @@
 //! `memory-layout.md`; parameters are fields of small `Copy` structs whose `Default` is the
 //! documented default.
 
-use fixed::types::U16F16;
+use fixed::types::{I16F16, U16F16};
 
 /// Largest accepted image side in pixels. It keeps every size product (`stride * height`,
 /// pyramid totals) far from overflowing a 32-bit `usize`.
@@ -31,6 +31,43 @@ pub const MAX_SHI_TOMASI_HALF_WINDOW: usize = 7;
 /// Capacity of the candidate buffer the extractor fills from all levels before spreading.
 /// When more corners are found, the weakest are dropped and counted.
 pub const MAX_CANDIDATES: usize = 4096;
+
+/// Largest Lucas-Kanade window radius in pixels (the window is `2 * radius + 1` wide).
+pub const MAX_LK_WINDOW_RADIUS: usize = 10;
+
+/// Pyramidal Lucas-Kanade parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct LkConfig {
+    /// Window radius in pixels of each level; the window is `2r + 1` square. Default 10
+    /// (21x21, OpenCV's default `winSize`); at most [`MAX_LK_WINDOW_RADIUS`].
+    pub window_radius: usize,
+    /// Gauss-Newton iterations per level at most. Default 30 (OpenCV's criteria).
+    pub max_iterations: u32,
+    /// Stop iterating when the update is shorter than this, in pixels of the level.
+    /// Default 0.01 (OpenCV's criteria).
+    pub epsilon_px: I16F16,
+    /// Reject a point whose window gradient matrix has a smaller eigenvalue, per window pixel,
+    /// below this, in (grey levels per pixel)^2. Default 0.1, the same test as OpenCV's
+    /// `minEigThreshold = 1e-4` in its units.
+    pub min_eigen_per_px: I16F16,
+    /// Forward-backward check: track the result back to the first frame and reject the point
+    /// when it lands farther than this from where it started, in level-0 pixels. Default 1.0;
+    /// 0 disables the check.
+    pub forward_backward_px: I16F16,
+}
+
+impl Default for LkConfig {
+    fn default() -> Self {
+        Self {
+            window_radius: 10,
+            max_iterations: 30,
+            epsilon_px: I16F16::from_bits(655),         // 0.01
+            min_eigen_per_px: I16F16::from_bits(6_554), // 0.1
+            forward_backward_px: I16F16::ONE,
+        }
+    }
+}
 
 /// Image pyramid parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

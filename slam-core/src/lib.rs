@@ -18,6 +18,10 @@
 //!    Shi-Tomasi minimum-eigenvalue score ([`features::shi_tomasi`]), grid spreading with a
 //!    feature cap ([`features::grid`]) and extraction over every pyramid level
 //!    ([`features::extractor`]).
+//! 3. [`flow`]: pyramidal Lucas-Kanade tracking in fixed point with a forward-backward check
+//!    ([`flow::lk`]).
+//!
+//! [`geometry`] holds the small value types the layers share ([`geometry::Point2`]).
 //!
 //! Parameters live in [`config`], each with its default and unit. Errors are values
 //! ([`Error`]); nothing in this crate panics on data it is given.
@@ -37,6 +41,8 @@ pub mod checksum;
 pub mod config;
 pub mod error;
 pub mod features;
+pub mod flow;
+pub mod geometry;
 pub mod image;
 
 pub use error::Error;
