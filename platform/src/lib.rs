@@ -4,7 +4,9 @@
 //!   TUM list parsing and `associate.py`-exact association, cameras.
 //! - [`image`]: PNG/JPEG decoding to 8-bit gray (OpenCV's BT.601 luma) and depth in metres.
 //! - [`trajectory`]: TUM trajectory files in and out.
-//! - [`eval`]: ATE (Horn/Umeyama, SE(3) or Sim(3)) and RPE as the TUM benchmark defines them.
+//! - [`eval`]: ATE (Horn/Umeyama, SE(3) or Sim(3)) and RPE as the TUM benchmark defines them,
+//!   drift per distance (RPD, KITTI style), consecutive-pose increments with jumps and gaps.
+//! - [`export`]: the SVG plot of an evaluation (`slam eval --plot`).
 //! - [`cli`]: pieces shared by the `slam` command's subcommands.
 //!
 //! Errors ([`Error`]) name the file, the line and what was expected; problems that can be worked
@@ -15,6 +17,7 @@ pub mod cli;
 pub mod dataset;
 pub mod error;
 pub mod eval;
+pub mod export;
 pub mod image;
 pub mod trajectory;
 

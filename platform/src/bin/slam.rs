@@ -7,7 +7,11 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 use platform::cli::{print_warnings, DatasetArgs};
 use platform::dataset::info::DatasetInfo;
-use platform::eval::{evaluate, AteOptions, DeltaUnit, EvalOptions, RpeConvention, RpeOptions};
+use platform::eval::{
+    evaluate, AteOptions, DeltaUnit, EvalOptions, IncrementOptions, RpdOptions, RpeConvention,
+    RpeOptions,
+};
+use platform::export::plot::write_svg;
 use platform::trajectory::Trajectory;
 use platform::Result;
 
@@ -21,10 +25,13 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Evaluate an estimated trajectory against ground truth (ATE and RPE, TUM format files).
+    /// Evaluate an estimated trajectory against ground truth (ATE, RPE, RPD, consecutive-pose
+    /// jumps and gaps; TUM format files).
     Eval(EvalArgs),
     /// Summarise a dataset folder: frames, duration, rate, gaps, ground-truth coverage.
     Info(InfoArgs),
+    /// Render a synthetic RGB-D sequence with exact ground truth into a TUM folder.
+    Synth(platform::synth::cli::SynthArgs),
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -67,6 +74,22 @@ struct EvalArgs {
     /// How the RPE error is multiplied out.
     #[arg(long, value_enum, default_value = "paper")]
     rpe_convention: ConventionArg,
+    /// RPD segment lengths along the ground-truth path, metres (repeat or comma-separate);
+    /// default: KITTI's 100..800 m scaled by a power of ten to fit the path.
+    #[arg(long = "rpd-distance", value_name = "M", value_delimiter = ',')]
+    rpd_distance: Vec<f64>,
+    /// A consecutive-pose step longer than this is flagged as a jump, metres.
+    #[arg(long, value_name = "M", default_value_t = 0.10)]
+    jump_trans: f64,
+    /// A consecutive-pose rotation larger than this is flagged as a jump, degrees.
+    #[arg(long, value_name = "DEG", default_value_t = 10.0)]
+    jump_rot: f64,
+    /// A consecutive-pose interval longer than this many median intervals is a time gap.
+    #[arg(long, value_name = "K", default_value_t = 2.0)]
+    gap_factor: f64,
+    /// Also draw the aligned trajectories from above and the ATE over time into this SVG file.
+    #[arg(long, value_name = "FILE.svg")]
+    plot: Option<PathBuf>,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -105,8 +128,28 @@ fn eval(args: &EvalArgs) -> Result<()> {
                 ConventionArg::TumScript => RpeConvention::TumScript,
             },
         },
+        rpd: RpdOptions {
+            distances: args.rpd_distance.clone(),
+            ..RpdOptions::default()
+        },
+        increments: IncrementOptions {
+            jump_trans: args.jump_trans,
+            jump_rot: args.jump_rot.to_radians(),
+            gap_factor: args.gap_factor,
+            ..IncrementOptions::default()
+        },
     };
     let report = evaluate(&gt, &est, &options)?;
+    if let Some(path) = &args.plot {
+        let view = write_svg(path, &gt, &est, &report.ate)?;
+        let axes = ["x", "y", "z"];
+        eprintln!(
+            "wrote {} (top view {}-{})",
+            path.display(),
+            axes[view.axes.0],
+            axes[view.axes.1]
+        );
+    }
     if args.json {
         println!("{:#}", report.to_json());
     } else {
@@ -133,6 +176,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Eval(a) => eval(a),
         Command::Info(a) => info(a),
+        Command::Synth(a) => platform::synth::cli::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

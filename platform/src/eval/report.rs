@@ -1,4 +1,5 @@
-//! ATE and RPE together, as `slam eval` prints them: a table for people, JSON for machines.
+//! ATE, RPE, RPD and the consecutive-pose increments together, as `slam eval` prints them: a
+//! table for people, JSON for machines.
 
 use std::fmt;
 
@@ -6,18 +7,26 @@ use serde_json::{json, Value};
 
 use crate::error::Result;
 use crate::eval::ate::{ate, AteOptions, AteResult};
+use crate::eval::increments::{increments, Increment, IncrementOptions, IncrementsResult};
+use crate::eval::rpd::{rpd, RpdOptions, RpdResult};
 use crate::eval::rpe::{rpe, DeltaUnit, RpeConvention, RpeOptions, RpeResult};
 use crate::eval::stats::Stats;
 use crate::trajectory::Trajectory;
 
 /// Options of [`evaluate`].
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct EvalOptions {
     /// ATE options (association and SE(3)/Sim(3)).
     pub ate: AteOptions,
     /// RPE options; with `ate.with_scale` the Sim(3) scale found by the ATE alignment replaces
     /// `rpe.scale`.
     pub rpe: RpeOptions,
+    /// RPD options; their association (`max_difference`, `offset`) is replaced by the ATE's, and
+    /// their `scale` by the ATE's Sim(3) scale (1 in SE(3)).
+    pub rpd: RpdOptions,
+    /// Consecutive-pose increment options; association and scale are taken from the ATE as for
+    /// `rpd`.
+    pub increments: IncrementOptions,
 }
 
 /// The ATE and RPE of one estimate.
@@ -33,22 +42,36 @@ pub struct EvalReport {
     pub ate: AteResult,
     /// Relative pose error.
     pub rpe: RpeResult,
+    /// Relative pose drift per distance travelled.
+    pub rpd: RpdResult,
+    /// Increments between consecutive estimated poses, with jumps and time gaps flagged.
+    pub increments: IncrementsResult,
 }
 
 /// Evaluates `est` against `gt`.
 pub fn evaluate(gt: &Trajectory, est: &Trajectory, options: &EvalOptions) -> Result<EvalReport> {
     let ate_result = ate(gt, est, &options.ate)?;
-    let mut used = *options;
+    let mut used = options.clone();
     if options.ate.with_scale {
         used.rpe.scale = ate_result.alignment.scale;
     }
     let rpe_result = rpe(gt, est, &used.rpe)?;
+    used.rpd.max_difference = options.ate.max_difference;
+    used.rpd.offset = options.ate.offset;
+    used.rpd.scale = ate_result.alignment.scale;
+    used.increments.max_difference = options.ate.max_difference;
+    used.increments.offset = options.ate.offset;
+    used.increments.scale = ate_result.alignment.scale;
+    let rpd_result = rpd(gt, est, &used.rpd)?;
+    let increments_result = increments(Some(gt), est, &used.increments)?;
     Ok(EvalReport {
         options: used,
         gt_poses: gt.len(),
         est_poses: est.len(),
         ate: ate_result,
         rpe: rpe_result,
+        rpd: rpd_result,
+        increments: increments_result,
     })
 }
 
@@ -58,6 +81,64 @@ fn stats_json(s: &Stats) -> Value {
         "min": s.min, "max": s.max, "sse": s.sse, "count": s.count,
     })
 }
+
+fn opt_stats_json(s: &Option<Stats>, k: f64) -> Value {
+    s.map_or(Value::Null, |s| stats_json(&s.scaled(k)))
+}
+
+const DEG: f64 = 180.0 / std::f64::consts::PI;
+
+fn increment_json(r: &Increment) -> Value {
+    json!({
+        "index": r.index,
+        "t0": r.stamps.0, "t1": r.stamps.1, "dt_s": r.dt,
+        "trans_m": r.trans, "rot_deg": r.rot * DEG,
+        "trans_err_m": r.trans_err, "rot_err_deg": r.rot_err.map(|v| v * DEG),
+        "jump": r.jump, "gap": r.gap,
+    })
+}
+
+fn rpd_json(r: &RpdResult) -> Value {
+    json!({
+        "definition": "drift over ground-truth path segments of length D (KITTI odometry style): \
+            100 |trans(E)| / d [%] and angle(E) / d [deg/m], E = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j), \
+            j the first pose with path length d >= D from i; not checked against the seed's Eq. 10",
+        "associated": r.associated,
+        "path_length_m": r.path_length,
+        "pairs": r.count(),
+        "segments": r.segments.iter().map(|s| json!({
+            "distance_m": s.distance,
+            "pairs": s.pairs.len(),
+            "trans_percent": opt_stats_json(&s.trans_percent, 1.0),
+            "rot_deg_per_m": opt_stats_json(&s.rot_deg_per_m, 1.0),
+        })).collect::<Vec<_>>(),
+        "all": {
+            "trans_percent": opt_stats_json(&r.all_trans_percent, 1.0),
+            "rot_deg_per_m": opt_stats_json(&r.all_rot_deg_per_m, 1.0),
+        },
+    })
+}
+
+fn increments_json(r: &IncrementsResult) -> Value {
+    let o = &r.options;
+    json!({
+        "pairs": r.rows.len(),
+        "median_dt_s": r.median_dt,
+        "jump_trans_m": o.jump_trans,
+        "jump_rot_deg": o.jump_rot * DEG,
+        "gap_factor": o.gap_factor,
+        "jumps": r.jumps,
+        "gaps": r.gaps,
+        "trans_m": stats_json(&r.trans),
+        "rot_deg": stats_json(&r.rot.scaled(DEG)),
+        "trans_err_m": opt_stats_json(&r.trans_err, 1.0),
+        "rot_err_deg": opt_stats_json(&r.rot_err, DEG),
+        "flagged": r.flagged().map(increment_json).collect::<Vec<_>>(),
+    })
+}
+
+/// Flagged increment rows printed in the table; the JSON holds all of them.
+const TABLE_FLAGGED_ROWS: usize = 20;
 
 impl EvalReport {
     /// The report as JSON: errors in metres, rotational errors in degrees.
@@ -86,6 +167,8 @@ impl EvalReport {
                 "trans_m": stats_json(&self.rpe.trans),
                 "rot_deg": stats_json(&self.rpe.rot.scaled(180.0 / std::f64::consts::PI)),
             },
+            "rpd": rpd_json(&self.rpd),
+            "increments": increments_json(&self.increments),
         })
     }
 }
@@ -136,6 +219,132 @@ impl fmt::Display for EvalReport {
                 name, s.rmse, s.mean, s.median, s.std, s.min, s.max
             )?;
         }
-        Ok(())
+        writeln!(f)?;
+        write_rpd(f, &self.rpd)?;
+        writeln!(f)?;
+        write_increments(f, &self.increments)
     }
+}
+
+fn write_rpd(f: &mut fmt::Formatter<'_>, r: &RpdResult) -> fmt::Result {
+    writeln!(
+        f,
+        "RPD: drift per distance travelled over ground-truth segments of D m (KITTI style), \
+         path {:.3} m",
+        r.path_length
+    )?;
+    if r.segments.is_empty() {
+        return writeln!(
+            f,
+            "  no segment: the ground-truth path is shorter than 1 mm"
+        );
+    }
+    writeln!(
+        f,
+        "{:<14} {:>7} {:>12} {:>12} {:>12} {:>12} {:>12}",
+        "D [m]", "pairs", "trans [%]", "median", "max", "rot [deg/m]", "max"
+    )?;
+    let rows = r
+        .segments
+        .iter()
+        .map(|s| {
+            (
+                format!("{}", s.distance),
+                s.pairs.len(),
+                s.trans_percent,
+                s.rot_deg_per_m,
+            )
+        })
+        .chain(std::iter::once((
+            "all".to_string(),
+            r.count(),
+            r.all_trans_percent,
+            r.all_rot_deg_per_m,
+        )));
+    for (name, n, t, rot) in rows {
+        match (t, rot) {
+            (Some(t), Some(rot)) => writeln!(
+                f,
+                "{:<14} {:>7} {:>12.4} {:>12.4} {:>12.4} {:>12.6} {:>12.6}",
+                name, n, t.mean, t.median, t.max, rot.mean, rot.max
+            )?,
+            _ => writeln!(f, "{name:<14} {n:>7}   (no segment that long)")?,
+        }
+    }
+    writeln!(f, "(trans and rot are means over the segments)")
+}
+
+fn write_increments(f: &mut fmt::Formatter<'_>, r: &IncrementsResult) -> fmt::Result {
+    let o = &r.options;
+    writeln!(
+        f,
+        "Consecutive poses: {} pairs, median dt {:.6} s; {} jumps (> {} m or > {} deg), \
+         {} time gaps (dt > {} x median)",
+        r.rows.len(),
+        r.median_dt,
+        r.jumps,
+        o.jump_trans,
+        o.jump_rot * DEG,
+        r.gaps,
+        o.gap_factor
+    )?;
+    writeln!(
+        f,
+        "{:<16} {:>12} {:>12} {:>12} {:>12} {:>12} {:>12}",
+        "", "rmse", "mean", "median", "std", "min", "max"
+    )?;
+    let rows = [
+        ("step [m]", Some(r.trans)),
+        ("step [deg]", Some(r.rot.scaled(DEG))),
+        ("step err [m]", r.trans_err),
+        ("step err [deg]", r.rot_err.map(|s| s.scaled(DEG))),
+    ];
+    for (name, s) in rows {
+        match s {
+            Some(s) => writeln!(
+                f,
+                "{:<16} {:>12.6} {:>12.6} {:>12.6} {:>12.6} {:>12.6} {:>12.6}",
+                name, s.rmse, s.mean, s.median, s.std, s.min, s.max
+            )?,
+            None => writeln!(f, "{name:<16} (no pair with ground truth)")?,
+        }
+    }
+    let flagged = r.rows.iter().filter(|x| x.jump || x.gap).count();
+    if flagged == 0 {
+        return Ok(());
+    }
+    writeln!(
+        f,
+        "{:>7} {:>18} {:>18} {:>10} {:>10} {:>10} {:>10} {:>10}  flags",
+        "pose", "t0", "t1", "dt [s]", "step [m]", "[deg]", "err [m]", "[deg]"
+    )?;
+    let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+    for x in r.flagged().take(TABLE_FLAGGED_ROWS) {
+        let flags = match (x.jump, x.gap) {
+            (true, true) => "jump gap",
+            (true, false) => "jump",
+            _ => "gap",
+        };
+        writeln!(
+            f,
+            "{:>7} {:>18.6} {:>18.6} {:>10.4} {:>10.4} {:>10.3} {:>10} {:>10}  {}",
+            x.index,
+            x.stamps.0,
+            x.stamps.1,
+            x.dt,
+            x.trans,
+            x.rot * DEG,
+            opt(x.trans_err),
+            opt(x.rot_err.map(|v| v * DEG)),
+            flags
+        )?;
+    }
+    if flagged > TABLE_FLAGGED_ROWS {
+        writeln!(
+            f,
+            "... and {} more flagged pairs (all are in --json)",
+            flagged - TABLE_FLAGGED_ROWS
+        )?;
+    }
+    Ok(())
 }

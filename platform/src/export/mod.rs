@@ -1,0 +1,5 @@
+//! Output for people: charts of an evaluation ([`plot`]).
+
+pub mod plot;
+
+pub use plot::{plot_svg, write_svg, PlotView};
