@@ -7,6 +7,7 @@
 //! - [`eval`]: ATE (Horn/Umeyama, SE(3) or Sim(3)) and RPE as the TUM benchmark defines them,
 //!   drift per distance (RPD, KITTI style), consecutive-pose increments with jumps and gaps.
 //! - [`export`]: the SVG plot of an evaluation (`slam eval --plot`).
+//! - [`synth`]: synthetic TUM RGB-D sequences with exact ground truth (`slam synth`).
 //! - [`cli`]: pieces shared by the `slam` command's subcommands.
 //!
 //! Errors ([`Error`]) name the file, the line and what was expected; problems that can be worked
@@ -19,6 +20,7 @@ pub mod error;
 pub mod eval;
 pub mod export;
 pub mod image;
+pub mod synth;
 pub mod trajectory;
 
 pub use error::{Error, Result, Warning};

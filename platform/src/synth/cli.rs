@@ -1,0 +1,135 @@
+//! The `slam synth` subcommand: its arguments and what it does, with a progress bar.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use crate::cli::print_warnings;
+use crate::error::{Error, Result};
+use crate::synth::scene::{preset_names, preset_text, Scene, PRESETS};
+use crate::synth::{write_sequence, SynthOptions, Synthesizer};
+
+/// Arguments of `slam synth`.
+#[derive(Debug, Clone, Args)]
+pub struct SynthArgs {
+    /// Built-in scene: room-static, room-dynamic or corridor-fast.
+    #[arg(long, value_name = "NAME", conflicts_with = "scene")]
+    pub preset: Option<String>,
+    /// Scene file (TOML), e.g. an edited copy of a preset (see --print-scene).
+    #[arg(long, value_name = "FILE")]
+    pub scene: Option<PathBuf>,
+    /// Number of frames (at the scene's rate, 30 Hz in the presets).
+    #[arg(long, default_value_t = 300)]
+    pub frames: usize,
+    /// Output folder (TUM RGB-D layout; created when missing).
+    #[arg(long, value_name = "DIR", required_unless_present_any = ["print_scene", "list_presets"])]
+    pub out: Option<PathBuf>,
+    /// Image width, pixels (default: the scene's).
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Image height, pixels (default: the scene's).
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Seed of every random choice (textures, motion phases, noise).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Folder of PNG/JPEG images pasted onto the posters in turn (and searched for the files of
+    /// `image` materials).
+    #[arg(long, value_name = "DIR")]
+    pub textures: Option<PathBuf>,
+    /// Also write a contact sheet of a few frames with their depth to this PNG file.
+    #[arg(long, value_name = "FILE.png")]
+    pub preview: Option<PathBuf>,
+    /// Rendering threads (the output does not depend on it).
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Print the scene file (of --preset or --scene) and exit, to copy and edit it.
+    #[arg(long)]
+    pub print_scene: bool,
+    /// List the presets and exit.
+    #[arg(long)]
+    pub list_presets: bool,
+}
+
+/// Runs `slam synth`.
+pub fn run(args: &SynthArgs) -> Result<()> {
+    if args.list_presets {
+        for (name, what, _) in PRESETS {
+            println!("{name:14} {what}");
+        }
+        return Ok(());
+    }
+    let scene = match (&args.preset, &args.scene) {
+        (Some(p), _) => Scene::preset(p)?,
+        (None, Some(f)) => Scene::read(f)?,
+        (None, None) => {
+            return Err(Error::data(format!(
+                "slam synth needs --preset NAME ({}) or --scene FILE",
+                preset_names()
+            )))
+        }
+    };
+    if args.print_scene {
+        match &args.preset {
+            Some(p) => print!("{}", preset_text(p).unwrap_or_default()),
+            None => print!("{}", scene.text),
+        }
+        return Ok(());
+    }
+    let out = args
+        .out
+        .clone()
+        .ok_or_else(|| Error::data("slam synth needs --out DIR"))?;
+    let synth = Synthesizer::new(scene, args.width, args.height, args.seed, args.textures.as_deref())?;
+    let options = SynthOptions {
+        frames: args.frames,
+        out: out.clone(),
+        threads: args.threads.max(1),
+        preview: args.preview.clone(),
+    };
+    print_warnings(&synth.warnings, 10);
+    print_warnings(&synth.trajectory_warnings(args.frames), 10);
+    let bar = ProgressBar::with_draw_target(
+        Some(args.frames as u64),
+        if std::io::stderr().is_terminal() {
+            ProgressDrawTarget::stderr()
+        } else {
+            ProgressDrawTarget::hidden()
+        },
+    );
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames, {per_sec}, {eta} left")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_message("rendering");
+    let summary = write_sequence(&synth, &options, &mut |done| bar.set_position(done as u64));
+    bar.finish_and_clear();
+    let summary = summary?;
+    let c = &synth.camera;
+    println!(
+        "wrote {} frames {}x{} to {} in {:.2} s ({:.1} frames/s)",
+        summary.frames,
+        c.width,
+        c.height,
+        out.display(),
+        summary.seconds,
+        summary.frames as f64 / summary.seconds.max(1e-9)
+    );
+    println!(
+        "camera fx {:.3} fy {:.3} cx {} cy {}, depth factor {}; depth valid {:.1} %, moving pixels {:.1} %",
+        c.fx,
+        c.fy,
+        c.cx,
+        c.cy,
+        c.depth_factor,
+        100.0 * summary.depth_valid,
+        100.0 * summary.dynamic
+    );
+    if let Some(p) = &args.preview {
+        println!("preview {}", p.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,221 @@
+//! Writing a synthetic sequence as a TUM RGB-D folder:
+//!
+//! ```text
+//! DIR/rgb/STAMP.png      8-bit RGB
+//! DIR/depth/STAMP.png    16-bit gray, metres * depth_factor (5000), 0 = no depth
+//! DIR/mask/STAMP.png     8-bit gray, 255 where a moving object is seen
+//! DIR/rgb.txt, depth.txt, mask.txt      TUM lists (`timestamp filename`)
+//! DIR/groundtruth.txt    camera-to-world poses at the frames' stamps (TUM format)
+//! DIR/camera.txt         intrinsics and depth factor (read by every dataset command)
+//! DIR/scene.toml         the scene the sequence was made from
+//! ```
+//!
+//! Frames are rendered and encoded by a few threads, each taking the next frame number; the
+//! files do not depend on how many threads there are.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{mpsc, Mutex};
+
+use crate::dataset::camera::CAMERA_FILE_NAME;
+use crate::error::{Error, Result, Warning};
+use crate::synth::preview::{contact_sheet, preview_frames, Tile};
+use crate::synth::{FrameImages, Scratch, Synthesizer};
+use crate::trajectory::{StampedPose, Trajectory};
+
+/// What to write.
+#[derive(Debug, Clone)]
+pub struct SynthOptions {
+    /// Number of frames.
+    pub frames: usize,
+    /// Output folder (created when missing).
+    pub out: PathBuf,
+    /// Worker threads (at least 1).
+    pub threads: usize,
+    /// Where to write the contact sheet, if anywhere.
+    pub preview: Option<PathBuf>,
+}
+
+/// What was written.
+#[derive(Debug, Clone)]
+pub struct SynthSummary {
+    /// Frames written.
+    pub frames: usize,
+    /// Seconds spent rendering and writing.
+    pub seconds: f64,
+    /// Fraction of depth pixels that hold a depth, over all frames.
+    pub depth_valid: f64,
+    /// Fraction of pixels marked as moving, over all frames.
+    pub dynamic: f64,
+    /// Warnings from setting up the scene.
+    pub warnings: Vec<Warning>,
+}
+
+/// Encodes an image as PNG with fast compression into `path`.
+pub fn write_png(path: &Path, width: usize, height: usize, color: png::ColorType, depth16: bool, data: &[u8]) -> Result<()> {
+    let bytes = encode_png(width, height, color, depth16, data, png::Compression::Fast)
+        .map_err(|e| Error::invalid(path, format!("PNG encoding failed: {e}")))?;
+    std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
+}
+
+/// Encodes an image as PNG bytes (`data` holds 16-bit samples big-endian when `depth16`).
+pub fn encode_png(
+    width: usize,
+    height: usize,
+    color: png::ColorType,
+    depth16: bool,
+    data: &[u8],
+    compression: png::Compression,
+) -> std::result::Result<Vec<u8>, png::EncodingError> {
+    let mut out = Vec::with_capacity(data.len() / 2 + 1024);
+    {
+        let mut enc = png::Encoder::new(&mut out, width as u32, height as u32);
+        enc.set_color(color);
+        enc.set_depth(if depth16 { png::BitDepth::Sixteen } else { png::BitDepth::Eight });
+        enc.set_compression(compression);
+        let mut w = enc.write_header()?;
+        w.write_image_data(data)?;
+        w.finish()?;
+    }
+    Ok(out)
+}
+
+fn frame_name(stamp: f64) -> String {
+    format!("{stamp:.6}.png")
+}
+
+fn write_frame(dir: &Path, stamp: f64, f: &FrameImages) -> Result<()> {
+    let name = frame_name(stamp);
+    write_png(&dir.join("rgb").join(&name), f.width, f.height, png::ColorType::Rgb, false, &f.rgb)?;
+    let be: Vec<u8> = f.depth.iter().flat_map(|d| d.to_be_bytes()).collect();
+    write_png(&dir.join("depth").join(&name), f.width, f.height, png::ColorType::Grayscale, true, &be)?;
+    write_png(&dir.join("mask").join(&name), f.width, f.height, png::ColorType::Grayscale, false, &f.mask)
+}
+
+fn list(what: &str, synth: &Synthesizer, frames: usize, folder: &str) -> String {
+    let mut s = String::new();
+    let name = synth.scene.file.name.clone().unwrap_or_else(|| "scene".into());
+    let _ = writeln!(s, "# {what}");
+    let _ = writeln!(s, "# synthetic sequence '{name}' (slam synth, seed {})", synth.seed);
+    let _ = writeln!(s, "# timestamp filename");
+    for i in 0..frames {
+        let t = synth.stamp(i);
+        let _ = writeln!(s, "{t:.6} {folder}/{}", frame_name(t));
+    }
+    s
+}
+
+/// Renders `options.frames` frames of `synth` into `options.out`; `progress` is called with the
+/// number of frames done after each frame (from the calling thread).
+pub fn write_sequence(synth: &Synthesizer, options: &SynthOptions, progress: &mut dyn FnMut(usize)) -> Result<SynthSummary> {
+    let dir = &options.out;
+    if options.frames == 0 {
+        return Err(Error::data("--frames must be at least 1"));
+    }
+    for sub in ["rgb", "depth", "mask"] {
+        let p = dir.join(sub);
+        std::fs::create_dir_all(&p).map_err(|e| Error::io(&p, e))?;
+    }
+    let start = std::time::Instant::now();
+    let mut warnings = synth.warnings.clone();
+    warnings.extend(synth.trajectory_warnings(options.frames));
+
+    let wanted = if options.preview.is_some() {
+        preview_frames(options.frames)
+    } else {
+        Vec::new()
+    };
+    let tiles: Mutex<Vec<(usize, Tile)>> = Mutex::new(Vec::new());
+    let next = AtomicUsize::new(0);
+    let stop = AtomicBool::new(false);
+    let first_error: Mutex<Option<Error>> = Mutex::new(None);
+    let (tx, rx) = mpsc::channel::<(u64, u64)>();
+    let threads = options.threads.clamp(1, 64).min(options.frames);
+    let (valid, dynamic) = std::thread::scope(|s| {
+        for _ in 0..threads {
+            let tx = tx.clone();
+            let (next, stop, first_error, tiles, wanted) = (&next, &stop, &first_error, &tiles, &wanted);
+            s.spawn(move || {
+                let mut scratch = Scratch::default();
+                loop {
+                    if stop.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= options.frames {
+                        break;
+                    }
+                    let f = synth.frame(i, &mut scratch);
+                    if wanted.contains(&i) {
+                        let tile = Tile::of(&f, &synth.scene.file.depth);
+                        tiles.lock().unwrap_or_else(|p| p.into_inner()).push((i, tile));
+                    }
+                    if let Err(e) = write_frame(dir, synth.stamp(i), &f) {
+                        stop.store(true, Ordering::Relaxed);
+                        first_error.lock().unwrap_or_else(|p| p.into_inner()).get_or_insert(e);
+                        break;
+                    }
+                    let valid = f.depth.iter().filter(|&&d| d > 0).count() as u64;
+                    let dynamic = f.mask.iter().filter(|&&m| m > 0).count() as u64;
+                    let _ = tx.send((valid, dynamic));
+                }
+            });
+        }
+        drop(tx);
+        let mut done = 0;
+        let (mut valid, mut dynamic) = (0u64, 0u64);
+        for (v, d) in rx {
+            done += 1;
+            valid += v;
+            dynamic += d;
+            progress(done);
+        }
+        (valid, dynamic)
+    });
+    if let Some(e) = first_error.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        return Err(e);
+    }
+    let frames = options.frames;
+
+    let write = |name: &str, text: String| -> Result<()> {
+        let p = dir.join(name);
+        std::fs::write(&p, text).map_err(|e| Error::io(&p, e))
+    };
+    write("rgb.txt", list("color images", synth, frames, "rgb"))?;
+    write("depth.txt", list("depth maps", synth, frames, "depth"))?;
+    write("mask.txt", list("masks of moving objects (255 = moving)", synth, frames, "mask"))?;
+    let gt = Trajectory::from_poses(
+        (0..frames)
+            .map(|i| StampedPose {
+                stamp: synth.stamp(i),
+                pose: synth.pose(i),
+            })
+            .collect(),
+    );
+    gt.write_tum(&dir.join("groundtruth.txt"))?;
+    synth.camera.write(&dir.join(CAMERA_FILE_NAME))?;
+    let c = &synth.camera;
+    write(
+        "scene.toml",
+        format!(
+            "# The scene of this sequence, as given to slam synth (seed {}, image {}x{}).\n{}",
+            synth.seed, c.width, c.height, synth.scene.text
+        ),
+    )?;
+    if let Some(p) = &options.preview {
+        let mut t = tiles.into_inner().unwrap_or_else(|p| p.into_inner());
+        t.sort_by_key(|(i, _)| *i);
+        let tiles: Vec<Tile> = t.into_iter().map(|(_, t)| t).collect();
+        contact_sheet(&tiles, synth.world.has_dynamic(), p)?;
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let pixels = (frames * c.width as usize * c.height as usize) as f64;
+    Ok(SynthSummary {
+        frames,
+        seconds,
+        depth_valid: valid as f64 / pixels,
+        dynamic: dynamic as f64 / pixels,
+        warnings,
+    })
+}
