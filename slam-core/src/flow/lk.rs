@@ -94,11 +94,17 @@ fn sample_window(img: &ImageView<'_>, x_q16: i32, y_q16: i32, h: usize, out: &mu
             ) else {
                 continue;
             };
-            for (i, d) in dst.iter_mut().enumerate() {
-                let v = w[0] * u32::from(r0[i])
-                    + w[1] * u32::from(r0[i + 1])
-                    + w[2] * u32::from(r1[i])
-                    + w[3] * u32::from(r1[i + 1]);
+            for ((((d, &a), &b), &c), &e) in dst
+                .iter_mut()
+                .zip(&r0[..side])
+                .zip(&r0[1..])
+                .zip(&r1[..side])
+                .zip(&r1[1..])
+            {
+                let v = w[0] * u32::from(a)
+                    + w[1] * u32::from(b)
+                    + w[2] * u32::from(c)
+                    + w[3] * u32::from(e);
                 *d = ((v + (1 << 11)) >> 12) as i16; // Q4, at most 4080
             }
         } else {
@@ -119,6 +125,78 @@ fn sample_window(img: &ImageView<'_>, x_q16: i32, y_q16: i32, h: usize, out: &mu
             }
         }
     }
+}
+
+/// The mismatch vector `b = sum (T - J) * (gx, gy)` from a sampled window `j`.
+fn mismatch(j: &[i16], t: &[i16], gx: &[i16], gy: &[i16], side: usize) -> (i64, i64) {
+    let (mut bx, mut by) = (0i64, 0i64);
+    for ((jr, tr), (gxr, gyr)) in j
+        .chunks_exact(side)
+        .zip(t.chunks_exact(side))
+        .zip(gx.chunks_exact(side).zip(gy.chunks_exact(side)))
+    {
+        let (mut sx, mut sy) = (0i32, 0i32);
+        for (((&jv, &tv), &gxv), &gyv) in jr.iter().zip(tr).zip(gxr).zip(gyr) {
+            let d = i32::from(tv) - i32::from(jv);
+            sx += d * i32::from(gxv);
+            sy += d * i32::from(gyv);
+        }
+        bx += i64::from(sx);
+        by += i64::from(sy);
+    }
+    (bx, by)
+}
+
+/// [`mismatch`] with the next frame's window sampled on the fly, when the window (plus one
+/// pixel for the interpolation) lies inside the image; `None` otherwise. One pass per row
+/// over contiguous slices, so it vectorises.
+fn mismatch_inside(
+    img: &ImageView<'_>,
+    x_q16: i32,
+    y_q16: i32,
+    r: usize,
+    t: &[i16],
+    gx: &[i16],
+    gy: &[i16],
+) -> Option<(i64, i64)> {
+    let side = 2 * r + 1;
+    let ri = i32::try_from(r).ok()?;
+    let x0 = usize::try_from((x_q16 >> 16) - ri).ok()?;
+    let y0 = usize::try_from((y_q16 >> 16) - ri).ok()?;
+    if x0 + side + 1 > img.width() || y0 + side + 1 > img.height() {
+        return None;
+    }
+    let w = weights(x_q16, y_q16);
+    let (w0, w1, w2, w3) = (w[0], w[1], w[2], w[3]);
+    let (mut bx, mut by) = (0i64, 0i64);
+    for (k, ((tr, gxr), gyr)) in t
+        .chunks_exact(side)
+        .zip(gx.chunks_exact(side))
+        .zip(gy.chunks_exact(side))
+        .enumerate()
+    {
+        let r0 = img.row(y0 + k)?.get(x0..x0 + side + 1)?;
+        let r1 = img.row(y0 + k + 1)?.get(x0..x0 + side + 1)?;
+        let (mut sx, mut sy) = (0i32, 0i32);
+        for ((((((&a, &b), &c), &e), &tv), &gxv), &gyv) in r0[..side]
+            .iter()
+            .zip(&r0[1..])
+            .zip(&r1[..side])
+            .zip(&r1[1..])
+            .zip(tr)
+            .zip(gxr)
+            .zip(gyr)
+        {
+            let v = w0 * u32::from(a) + w1 * u32::from(b) + w2 * u32::from(c) + w3 * u32::from(e);
+            let j = ((v + (1 << 11)) >> 12) as i32; // Q4, at most 4080
+            let d = i32::from(tv) - j;
+            sx += d * i32::from(gxv);
+            sy += d * i32::from(gyv);
+        }
+        bx += i64::from(sx);
+        by += i64::from(sy);
+    }
+    Some((bx, by))
 }
 
 /// Maps a level-0 position to level `l`: `(x + 0.5) * s^l - 0.5`, in Q16.
@@ -220,22 +298,13 @@ fn track_level(
     let mut j_win = [0i16; MAX_WINDOW_SIDE * MAX_WINDOW_SIDE];
     let mut prev_step = (0i64, 0i64);
     for it in 0..cfg.max_iterations {
-        sample_window(next, nx, ny, r, &mut j_win[..n]);
-        let (mut bx, mut by) = (0i64, 0i64);
-        for ((jr, tr), (gxr, gyr)) in j_win[..n]
-            .chunks_exact(side)
-            .zip(t_win[..n].chunks_exact(side))
-            .zip(gx[..n].chunks_exact(side).zip(gy[..n].chunks_exact(side)))
-        {
-            let (mut sx, mut sy) = (0i32, 0i32);
-            for (((&j, &t), &gxv), &gyv) in jr.iter().zip(tr).zip(gxr).zip(gyr) {
-                let d = i32::from(t) - i32::from(j);
-                sx += d * i32::from(gxv);
-                sy += d * i32::from(gyv);
+        let (bx, by) = match mismatch_inside(next, nx, ny, r, &t_win[..n], &gx[..n], &gy[..n]) {
+            Some(b) => b,
+            None => {
+                sample_window(next, nx, ny, r, &mut j_win[..n]);
+                mismatch(&j_win[..n], &t_win[..n], &gx[..n], &gy[..n], side)
             }
-            bx += i64::from(sx);
-            by += i64::from(sy);
-        }
+        };
         // Step in Q16 pixels: G^-1 b.
         let sx = (i128::from(c) * i128::from(bx) - i128::from(b) * i128::from(by)) * 65_536 / det;
         let sy = (i128::from(a) * i128::from(by) - i128::from(b) * i128::from(bx)) * 65_536 / det;
