@@ -1,0 +1,277 @@
+//! Plane homographies: the normalised direct linear transform (Hartley) and RANSAC over
+//! 4-point samples, as used to cull tracked points that disagree with the dominant motion.
+//!
+//! A homography maps the image of a plane (or of any scene under a pure rotation) exactly; a
+//! general 3-D scene under translation fits it only approximately, so the threshold must allow
+//! for parallax.
+//!
+//! The fit fixes `h33 = 1` after Hartley normalisation (centroid at the origin, mean distance
+//! `sqrt(2)`) and solves the 8 unknowns by least squares on the normal equations: exactly for a
+//! minimal sample of 4, in the least-squares sense for a refit on all inliers. RANSAC draws
+//! samples with a seeded xorshift generator, so results are the same on every run and target,
+//! skips samples with three nearly collinear points, scores by the number of points whose
+//! forward transfer error `|H x - x'|` is under the threshold (as OpenCV's `findHomography`),
+//! stops adaptively at the requested confidence, and refits on the inliers of the best model.
+// Index loops over small fixed-size matrices read like the formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
+use crate::geometry::linalg::solve;
+use crate::image::test_pattern::XorShift32;
+use crate::Error;
+
+/// A 3x3 homography, row-major, mapping `(x, y, 1)` to `(u, v, w)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Homography(pub [[f32; 3]; 3]);
+
+impl Homography {
+    /// The identity.
+    pub const IDENTITY: Homography =
+        Homography([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
+
+    /// Maps a point; `None` when it lands at infinity.
+    pub fn apply(&self, p: (f32, f32)) -> Option<(f32, f32)> {
+        let h = &self.0;
+        let w = h[2][0] * p.0 + h[2][1] * p.1 + h[2][2];
+        if w.abs() < 1e-12 || !w.is_finite() {
+            return None;
+        }
+        let u = (h[0][0] * p.0 + h[0][1] * p.1 + h[0][2]) / w;
+        let v = (h[1][0] * p.0 + h[1][1] * p.1 + h[1][2]) / w;
+        (u.is_finite() && v.is_finite()).then_some((u, v))
+    }
+}
+
+/// RANSAC parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct RansacConfig {
+    /// Inlier threshold on the transfer error, in pixels. Default 3.0 (OpenCV's
+    /// `ransacReprojThreshold`).
+    pub threshold_px: f32,
+    /// Largest number of samples. Default 200.
+    pub max_iterations: u32,
+    /// Stop once a sample of inliers has been drawn with this probability. Default 0.99.
+    pub confidence: f32,
+    /// Seed of the sample generator. Default 1.
+    pub seed: u32,
+}
+
+impl Default for RansacConfig {
+    fn default() -> Self {
+        Self {
+            threshold_px: 3.0,
+            max_iterations: 200,
+            confidence: 0.99,
+            seed: 1,
+        }
+    }
+}
+
+/// Similarity that normalises a point set: centroid to the origin, mean distance `sqrt(2)`.
+/// Returns `(scale, cx, cy)`: `p' = scale * (p - c)`.
+fn normaliser(pts: impl Iterator<Item = (f32, f32)> + Clone) -> Option<(f32, f32, f32)> {
+    let mut n = 0f32;
+    let (mut sx, mut sy) = (0f32, 0f32);
+    for (x, y) in pts.clone() {
+        sx += x;
+        sy += y;
+        n += 1.0;
+    }
+    if n < 1.0 {
+        return None;
+    }
+    let (cx, cy) = (sx / n, sy / n);
+    let mut d = 0f32;
+    for (x, y) in pts {
+        d += micromath::F32Ext::sqrt((x - cx) * (x - cx) + (y - cy) * (y - cy));
+    }
+    let mean = d / n;
+    (mean > 1e-9).then(|| (core::f32::consts::SQRT_2 / mean, cx, cy))
+}
+
+/// Least-squares homography with `h33 = 1` from the correspondences `src[i] -> dst[i]` selected
+/// by `use_point` (at least 4), after Hartley normalisation.
+pub fn fit_dlt(
+    src: &[(f32, f32)],
+    dst: &[(f32, f32)],
+    use_point: impl Fn(usize) -> bool,
+) -> Option<Homography> {
+    let pairs = || {
+        src.iter()
+            .zip(dst)
+            .enumerate()
+            .filter(|(i, _)| use_point(*i))
+            .map(|(_, (a, b))| (*a, *b))
+    };
+    let (s1, c1x, c1y) = normaliser(pairs().map(|(a, _)| a))?;
+    let (s2, c2x, c2y) = normaliser(pairs().map(|(_, b)| b))?;
+    let mut ata = [[0f32; 8]; 8];
+    let mut atb = [0f32; 8];
+    let mut count = 0;
+    for (a, b) in pairs() {
+        let (x, y) = (s1 * (a.0 - c1x), s1 * (a.1 - c1y));
+        let (u, v) = (s2 * (b.0 - c2x), s2 * (b.1 - c2y));
+        let rows = [
+            ([x, y, 1.0, 0.0, 0.0, 0.0, -x * u, -y * u], u),
+            ([0.0, 0.0, 0.0, x, y, 1.0, -x * v, -y * v], v),
+        ];
+        for (r, rhs) in rows {
+            for i in 0..8 {
+                atb[i] += r[i] * rhs;
+                for j in 0..8 {
+                    ata[i][j] += r[i] * r[j];
+                }
+            }
+        }
+        count += 1;
+    }
+    if count < 4 {
+        return None;
+    }
+    let h = solve(ata, atb)?;
+    let hn = [[h[0], h[1], h[2]], [h[3], h[4], h[5]], [h[6], h[7], 1.0]];
+    // H = T2^-1 * Hn * T1 with T = [[s, 0, -s cx], [0, s, -s cy], [0, 0, 1]].
+    let t1 = [[s1, 0.0, -s1 * c1x], [0.0, s1, -s1 * c1y], [0.0, 0.0, 1.0]];
+    let t2inv = [[1.0 / s2, 0.0, c2x], [0.0, 1.0 / s2, c2y], [0.0, 0.0, 1.0]];
+    let m = mul3(&mul3(&t2inv, &hn), &t1);
+    let scale = m[2][2];
+    if scale.abs() < 1e-12 || !scale.is_finite() {
+        return None;
+    }
+    let mut out = [[0f32; 3]; 3];
+    for (o, r) in out.iter_mut().zip(m.iter()) {
+        for (oi, ri) in o.iter_mut().zip(r.iter()) {
+            *oi = ri / scale;
+        }
+    }
+    Some(Homography(out))
+}
+
+fn mul3(a: &[[f32; 3]; 3], b: &[[f32; 3]; 3]) -> [[f32; 3]; 3] {
+    let mut m = [[0f32; 3]; 3];
+    for (i, row) in m.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
+        }
+    }
+    m
+}
+
+/// Twice the area of the triangle `a b c`.
+fn area2(a: (f32, f32), b: (f32, f32), c: (f32, f32)) -> f32 {
+    ((b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0)).abs()
+}
+
+/// Number of points whose transfer error under `h` is below the threshold; marks them.
+fn score(
+    h: &Homography,
+    src: &[(f32, f32)],
+    dst: &[(f32, f32)],
+    t2: f32,
+    mask: &mut [bool],
+) -> usize {
+    let mut n = 0;
+    for ((s, d), m) in src.iter().zip(dst).zip(mask.iter_mut()) {
+        *m = h
+            .apply(*s)
+            .is_some_and(|p| (p.0 - d.0) * (p.0 - d.0) + (p.1 - d.1) * (p.1 - d.1) < t2);
+        n += usize::from(*m);
+    }
+    n
+}
+
+/// RANSAC homography from `src[i] -> dst[i]`. On success returns the model refitted on the
+/// inliers and their number, with `inliers[i]` set for each. Returns `Ok(None)` when no model
+/// can be found (fewer than 4 points, or every sample degenerate).
+///
+/// Fails when `dst` or `inliers` is shorter than `src`.
+pub fn ransac_homography(
+    src: &[(f32, f32)],
+    dst: &[(f32, f32)],
+    cfg: &RansacConfig,
+    inliers: &mut [bool],
+) -> Result<Option<(Homography, usize)>, Error> {
+    let n = src.len();
+    if dst.len() < n || inliers.len() < n {
+        return Err(Error::BadParameter(
+            "ransac_homography: dst or inliers shorter than src",
+        ));
+    }
+    let inliers = &mut inliers[..n];
+    inliers.fill(false);
+    if n < 4 {
+        return Ok(None);
+    }
+    let t2 = cfg.threshold_px * cfg.threshold_px;
+    let mut rng = XorShift32::new(cfg.seed);
+    let n32 = u32::try_from(n).unwrap_or(u32::MAX);
+    let mut best: Option<(Homography, usize)> = None;
+    let mut needed = cfg.max_iterations;
+    let mut it = 0;
+    let mut scratch_best = 0usize;
+    while it < needed.min(cfg.max_iterations) {
+        it += 1;
+        let mut idx = [0usize; 4];
+        let mut k = 0;
+        let mut guard = 0;
+        while k < 4 && guard < 64 {
+            guard += 1;
+            let c = rng.below(n32) as usize;
+            if !idx[..k].contains(&c) {
+                idx[k] = c;
+                k += 1;
+            }
+        }
+        if k < 4 {
+            continue;
+        }
+        let p = |i: usize| src.get(idx[i]).copied().unwrap_or((0.0, 0.0));
+        let q = |i: usize| dst.get(idx[i]).copied().unwrap_or((0.0, 0.0));
+        let degenerate = (0..4).any(|skip| {
+            let tri: [usize; 3] = match skip {
+                0 => [1, 2, 3],
+                1 => [0, 2, 3],
+                2 => [0, 1, 3],
+                _ => [0, 1, 2],
+            };
+            area2(p(tri[0]), p(tri[1]), p(tri[2])) < 1e-3
+                || area2(q(tri[0]), q(tri[1]), q(tri[2])) < 1e-3
+        });
+        if degenerate {
+            continue;
+        }
+        let Some(h) = fit_dlt(src, dst, |i| idx.contains(&i)) else {
+            continue;
+        };
+        let count = score(&h, src, dst, t2, inliers);
+        if count > scratch_best {
+            scratch_best = count;
+            best = Some((h, count));
+            // Adaptive number of samples: log(1 - p) / log(1 - w^4).
+            let w = count as f32 / n as f32;
+            let w4 = w * w * w * w;
+            if w4 >= 1.0 - 1e-6 {
+                needed = it;
+            } else {
+                let denom = micromath::F32Ext::ln(1.0 - w4);
+                let num = micromath::F32Ext::ln(1.0 - cfg.confidence.clamp(0.0, 0.999_999));
+                if denom < 0.0 {
+                    let est = num / denom;
+                    needed = if est.is_finite() && est < cfg.max_iterations as f32 {
+                        (est as u32).max(1)
+                    } else {
+                        cfg.max_iterations
+                    };
+                }
+            }
+        }
+    }
+    let Some((h, _)) = best else {
+        return Ok(None);
+    };
+    score(&h, src, dst, t2, inliers);
+    let refit = fit_dlt(src, dst, |i| inliers.get(i).copied().unwrap_or(false)).unwrap_or(h);
+    let count = score(&refit, src, dst, t2, inliers);
+    Ok(Some((refit, count)))
+}
