@@ -132,8 +132,11 @@ pub fn increments(
     est: &Trajectory,
     options: &IncrementOptions,
 ) -> Result<IncrementsResult> {
-    check_positive("the jump translation threshold", options.jump_trans)?;
-    check_positive("the jump rotation threshold", options.jump_rot)?;
+    check_positive("the jump translation threshold (m)", options.jump_trans)?;
+    check_positive(
+        "the jump rotation threshold (deg)",
+        options.jump_rot.to_degrees(),
+    )?;
     check_positive("the time gap factor", options.gap_factor)?;
     check_positive("the increment scale", options.scale)?;
     if est.len() < 2 {
