@@ -21,6 +21,9 @@
 //! 3. [`flow`]: pyramidal Lucas-Kanade tracking in fixed point with a forward-backward check
 //!    ([`flow::lk`]).
 //!
+//! 4. [`tracking`]: culling of tracked points ([`tracking::cull`]); keyframes and the tracker
+//!    state machine follow.
+//!
 //! [`geometry`] holds the small value types the layers share ([`geometry::Point2`]).
 //!
 //! Parameters live in [`config`], each with its default and unit. Errors are values
@@ -44,5 +47,6 @@ pub mod features;
 pub mod flow;
 pub mod geometry;
 pub mod image;
+pub mod tracking;
 
 pub use error::Error;

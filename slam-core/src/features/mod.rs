@@ -1,6 +1,7 @@
 //! Keypoints: FAST-9 corners, their orientation, the Shi-Tomasi score, grid spreading and
 //! extraction over every pyramid level.
 
+pub mod brief;
 pub mod extractor;
 pub mod fast;
 pub mod grid;

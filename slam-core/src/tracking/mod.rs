@@ -1,0 +1,4 @@
+//! Tracking: the culling steps applied to tracked points (and, to come, keyframes and the
+//! tracker state machine).
+
+pub mod cull;
