@@ -109,11 +109,12 @@ pub fn describe(img: &ImageView<'_>, x: usize, y: usize, angle: I4F12) -> Option
         return None;
     }
     let a: f32 = angle.to_num();
-    let (s, c) = (a.sin(), a.cos());
+    // micromath, explicitly: the same arithmetic on every target (and in unit tests).
+    let (s, c) = (F32Ext::sin(a), F32Ext::cos(a));
     let rot = |px: i8, py: i8| -> (usize, usize) {
         let (fx, fy) = (f32::from(px), f32::from(py));
-        let rx = (c * fx - s * fy).round();
-        let ry = (s * fx + c * fy).round();
+        let rx = F32Ext::round(c * fx - s * fy);
+        let ry = F32Ext::round(s * fx + c * fy);
         // |rx|, |ry| <= BRIEF_RADIUS + 1 < margin, so the results stay inside.
         let bound = (BRIEF_RADIUS + 1) as f32;
         let (rx, ry) = (
