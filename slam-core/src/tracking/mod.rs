@@ -2,3 +2,4 @@
 //! tracker state machine).
 
 pub mod cull;
+pub mod keyframe;
