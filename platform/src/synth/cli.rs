@@ -82,7 +82,13 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         .out
         .clone()
         .ok_or_else(|| Error::data("slam synth needs --out DIR"))?;
-    let synth = Synthesizer::new(scene, args.width, args.height, args.seed, args.textures.as_deref())?;
+    let synth = Synthesizer::new(
+        scene,
+        args.width,
+        args.height,
+        args.seed,
+        args.textures.as_deref(),
+    )?;
     let options = SynthOptions {
         frames: args.frames,
         out: out.clone(),

@@ -18,7 +18,8 @@ pub fn measure(spec: &DepthSpec, z: f32, g: f32) -> Option<f32> {
     }
     let mut m = z + (spec.noise_m + spec.noise_z2 * z * z) * g;
     if spec.disparity_step > 0.0 && m > 0.0 {
-        let q = (1.0 / m / spec.disparity_step).round() * spec.disparity_step;
+        // floor(x + 0.5) by truncation: x is positive here (and `as` saturates).
+        let q = ((1.0 / m / spec.disparity_step + 0.5) as u32) as f32 * spec.disparity_step;
         m = if q > 0.0 { 1.0 / q } else { 0.0 };
     }
     (m >= spec.min_m && m <= spec.max_m).then_some(m)
@@ -28,11 +29,18 @@ pub fn measure(spec: &DepthSpec, z: f32, g: f32) -> Option<f32> {
 /// reserved for "no depth").
 #[inline]
 pub fn raw(m: f32, factor: f64) -> u16 {
-    (m as f64 * factor).round().clamp(1.0, 65535.0) as u16
+    (m as f64 * factor + 0.5).clamp(1.0, 65535.0) as u16
 }
 
 /// The raw depth image of true depths `z` (`width * height`, row-major) for frame `frame`.
-pub fn depth_image(spec: &DepthSpec, z: &[f32], width: usize, height: usize, seed: u64, frame: u64) -> Vec<u16> {
+pub fn depth_image(
+    spec: &DepthSpec,
+    z: &[f32],
+    width: usize,
+    height: usize,
+    seed: u64,
+    frame: u64,
+) -> Vec<u16> {
     let kd = stream_key(seed, frame, STREAM_DEPTH);
     let kh = stream_key(seed, frame, STREAM_HOLES);
     let mut out = vec![0u16; z.len()];
@@ -72,7 +80,10 @@ mod tests {
         assert_eq!(measure(&spec, 9.0, 0.0), None);
         let m = measure(&spec, 3.0, 0.0).unwrap();
         // The disparity step at 3 m is about z^2 * step = 2.6 cm.
-        assert!((m - 3.0).abs() <= 0.5 * 9.0 * spec.disparity_step * 1.01, "{m}");
+        assert!(
+            (m - 3.0).abs() <= 0.5 * 9.0 * spec.disparity_step * 1.01,
+            "{m}"
+        );
         assert_eq!(raw(1.0, 5000.0), 5000);
         assert_eq!(raw(0.00001, 5000.0), 1);
     }

@@ -174,14 +174,24 @@ impl Synthesizer {
         let img = &spec.image;
         scratch.acc.clear();
         scratch.acc.resize(n * 3, 0.0);
-        let samples = if img.motion_blur { img.blur_samples.max(1) as usize } else { 1 };
+        let samples = if img.motion_blur {
+            img.blur_samples.max(1) as usize
+        } else {
+            1
+        };
         let mut centre_done = false;
         for k in 0..samples {
             let dt = ((k as f64 + 0.5) / samples as f64 - 0.5) * img.exposure_s;
             let dt = if samples == 1 { 0.0 } else { dt };
             let ts = t + dt;
             let solids = self.world.solids_at(ts);
-            render(&self.world, &solids, &self.camera, &self.motion.pose(ts), &mut scratch.sample);
+            render(
+                &self.world,
+                &solids,
+                &self.camera,
+                &self.motion.pose(ts),
+                &mut scratch.sample,
+            );
             if samples == 1 {
                 std::mem::swap(&mut scratch.acc, &mut scratch.sample.rgb);
             } else {
@@ -197,7 +207,13 @@ impl Synthesizer {
         }
         if !centre_done {
             let solids = self.world.solids_at(t);
-            render(&self.world, &solids, &self.camera, &self.motion.pose(t), &mut scratch.centre);
+            render(
+                &self.world,
+                &solids,
+                &self.camera,
+                &self.motion.pose(t),
+                &mut scratch.centre,
+            );
         }
         let gain = 1.0
             + img.exposure_variation
@@ -212,8 +228,13 @@ impl Synthesizer {
             .iter()
             .enumerate()
             .map(|(j, &v)| {
-                let noise = if sigma > 0.0 { sigma * gaussian(hash(key, j as u64)) } else { 0.0 };
-                (v * scale + noise).round().clamp(0.0, 255.0) as u8
+                let noise = if sigma > 0.0 {
+                    sigma * gaussian(hash(key, j as u64))
+                } else {
+                    0.0
+                };
+                // `as u8` saturates: below 0 gives 0, above 255 gives 255.
+                (v * scale + noise + 0.5) as u8
             })
             .collect();
         let depth = depth::depth_image(&spec.depth, &scratch.centre.z, w, h, self.seed, i as u64);

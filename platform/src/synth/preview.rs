@@ -73,8 +73,8 @@ impl Tile {
                         let (sx, sy) = (x * s + dx, y * s + dy);
                         if sx < f.width && sy < f.height {
                             let i = (sy * f.width + sx) * 3;
-                            for k in 0..3 {
-                                acc[k] += f.rgb[i + k] as u32;
+                            for (k, a) in acc.iter_mut().enumerate() {
+                                *a += f.rgb[i + k] as u32;
                             }
                             n += 1;
                         }
@@ -83,7 +83,8 @@ impl Tile {
                 let o = (y * w + x) * 3;
                 let c = acc.map(|a| (a / n.max(1)) as u8);
                 rgb[o..o + 3].copy_from_slice(&c);
-                let centre = (y * s + s / 2).min(f.height - 1) * f.width + (x * s + s / 2).min(f.width - 1);
+                let centre =
+                    (y * s + s / 2).min(f.height - 1) * f.width + (x * s + s / 2).min(f.width - 1);
                 let d = f.depth[centre];
                 let dc = if d == 0 {
                     [0, 0, 0]

@@ -80,7 +80,13 @@ impl Solid {
     pub fn corners(&self) -> [V3; 8] {
         let mut out = [[0.0; 3]; 8];
         for (i, c) in out.iter_mut().enumerate() {
-            let l = [0, 1, 2].map(|k| if i >> k & 1 == 1 { self.half[k] } else { -self.half[k] });
+            let l = [0, 1, 2].map(|k| {
+                if i >> k & 1 == 1 {
+                    self.half[k]
+                } else {
+                    -self.half[k]
+                }
+            });
             let w = mul(&self.rot, l);
             *c = [0, 1, 2].map(|k| self.center[k] + w[k]);
         }
@@ -135,7 +141,11 @@ const POSTER_THICKNESS: f32 = 0.01;
 impl World {
     /// Builds the world of a scene: textures from the seed (and `--textures DIR`: its images are
     /// pasted onto the posters in turn, and `image` materials are looked up there first).
-    pub fn build(scene: &Scene, seed: u64, textures_dir: Option<&Path>) -> Result<(Self, Vec<Warning>)> {
+    pub fn build(
+        scene: &Scene,
+        seed: u64,
+        textures_dir: Option<&Path>,
+    ) -> Result<(Self, Vec<Warning>)> {
         let f = &scene.file;
         let mut warnings = Vec::new();
         let base = scene.base_dir();
@@ -211,11 +221,23 @@ impl World {
             let off = th / 2.0 + 0.002;
             let (center, size) = match s.wall {
                 Wall::West => ([off, s.along_m, s.height_m], [th, s.size[0], s.size[1]]),
-                Wall::East => ([room[0] - off, s.along_m, s.height_m], [th, s.size[0], s.size[1]]),
+                Wall::East => (
+                    [room[0] - off, s.along_m, s.height_m],
+                    [th, s.size[0], s.size[1]],
+                ),
                 Wall::South => ([s.along_m, off, s.height_m], [s.size[0], th, s.size[1]]),
-                Wall::North => ([s.along_m, room[1] - off, s.height_m], [s.size[0], th, s.size[1]]),
+                Wall::North => (
+                    [s.along_m, room[1] - off, s.height_m],
+                    [s.size[0], th, s.size[1]],
+                ),
             };
-            statics.push(Solid::new(center, size, euler(0.0, 0.0, 0.0), [m; 6], false));
+            statics.push(Solid::new(
+                center,
+                size,
+                euler(0.0, 0.0, 0.0),
+                [m; 6],
+                false,
+            ));
         }
         let mut walkers = Vec::new();
         for p in &f.people {
@@ -241,7 +263,13 @@ impl World {
                     false,
                 ));
             }
-            statics.push(Solid::new(s.center, [0.18, 0.18, 0.1], euler(0.0, 0.0, 0.0), [metal; 6], false));
+            statics.push(Solid::new(
+                s.center,
+                [0.18, 0.18, 0.1],
+                euler(0.0, 0.0, 0.0),
+                [metal; 6],
+                false,
+            ));
             fans.push(Fan {
                 center: s.center,
                 blades: s.blades,
@@ -253,13 +281,18 @@ impl World {
             });
         }
         for (i, s) in statics.iter().enumerate() {
-            let outside = s.corners().iter().any(|c| {
-                (0..3).any(|k| c[k] < -1e-3 || c[k] > room[k] + 1e-3)
-            });
+            let outside = s
+                .corners()
+                .iter()
+                .any(|c| (0..3).any(|k| c[k] < -1e-3 || c[k] > room[k] + 1e-3));
             if outside {
                 warnings.push(Warning::file(
                     &scene.source,
-                    format!("object {} (centre {:?}) pokes out of the room", i + 1, s.center),
+                    format!(
+                        "object {} (centre {:?}) pokes out of the room",
+                        i + 1,
+                        s.center
+                    ),
                 ));
             }
         }
@@ -272,7 +305,9 @@ impl World {
                 statics,
                 walkers,
                 fans,
-                light: l.position.unwrap_or([room[0] / 2.0, room[1] / 2.0, room[2] - 0.05]),
+                light: l
+                    .position
+                    .unwrap_or([room[0] / 2.0, room[1] / 2.0, room[2] - 0.5]),
                 ambient: l.ambient,
                 diffuse: l.diffuse,
             },
@@ -320,8 +355,13 @@ fn person(s: &PersonSpec, body: u16, skin: u16, t: f64, out: &mut Vec<Solid>) {
         (a, 0.0)
     } else {
         let u = [d[0] / len, d[1] / len];
-        let walked = ((t + s.phase_s as f64) * s.speed_mps as f64).rem_euclid(2.0 * len as f64) as f32;
-        let (along, dir) = if walked < len { (walked, 1.0) } else { (2.0 * len - walked, -1.0) };
+        let walked =
+            ((t + s.phase_s as f64) * s.speed_mps as f64).rem_euclid(2.0 * len as f64) as f32;
+        let (along, dir) = if walked < len {
+            (walked, 1.0)
+        } else {
+            (2.0 * len - walked, -1.0)
+        };
         (
             [a[0] + u[0] * along, a[1] + u[1] * along],
             ((u[1] * dir) as f64).atan2((u[0] * dir) as f64),
@@ -330,7 +370,9 @@ fn person(s: &PersonSpec, body: u16, skin: u16, t: f64, out: &mut Vec<Solid>) {
     let h = s.height_m;
     let stride = 0.7f64;
     let swing = if s.speed_mps > 0.0 {
-        0.45 * (std::f64::consts::TAU * s.speed_mps as f64 / (2.0 * stride) * (t + s.phase_s as f64)).sin()
+        0.45 * (std::f64::consts::TAU * s.speed_mps as f64 / (2.0 * stride)
+            * (t + s.phase_s as f64))
+            .sin()
     } else {
         0.0
     };
@@ -358,7 +400,13 @@ fn person(s: &PersonSpec, body: u16, skin: u16, t: f64, out: &mut Vec<Solid>) {
     limb([0.0, 0.27, shoulder], 0.36 * h, 0.1, -swing, body, out);
     limb([0.0, -0.27, shoulder], 0.36 * h, 0.1, swing, body, out);
     let torso = (shoulder + 0.03) - leg;
-    out.push(Solid::new(at([0.0, 0.0, leg + torso / 2.0]), [0.26, 0.44, torso], rz, [body; 6], true));
+    out.push(Solid::new(
+        at([0.0, 0.0, leg + torso / 2.0]),
+        [0.26, 0.44, torso],
+        rz,
+        [body; 6],
+        true,
+    ));
     let head = h - shoulder - 0.05;
     out.push(Solid::new(
         at([0.0, 0.0, h - head / 2.0]),
@@ -422,15 +470,32 @@ const NEAR: f32 = 0.02;
 #[inline]
 fn face_uv(p: V3, half: V3, axis: usize, s: f32) -> (f32, f32, f32, f32) {
     match axis {
-        0 => (s * p[1] + half[1], half[2] - p[2], 2.0 * half[1], 2.0 * half[2]),
-        1 => (half[0] - s * p[0], half[2] - p[2], 2.0 * half[0], 2.0 * half[2]),
+        0 => (
+            s * p[1] + half[1],
+            half[2] - p[2],
+            2.0 * half[1],
+            2.0 * half[2],
+        ),
+        1 => (
+            half[0] - s * p[0],
+            half[2] - p[2],
+            2.0 * half[0],
+            2.0 * half[2],
+        ),
         _ => (p[0] + half[0], p[1] + half[1], 2.0 * half[0], 2.0 * half[1]),
     }
 }
 
 /// Renders `solids` in `world` from `pose` (camera-to-world) with the pinhole `camera` into
 /// `out` (resized to the camera).
-pub fn render(world: &World, solids: &[Solid], camera: &Camera, pose: &Isometry3<f64>, out: &mut Sample) {
+#[allow(clippy::needless_range_loop)] // x, y, z of several arrays at once
+pub fn render(
+    world: &World,
+    solids: &[Solid],
+    camera: &Camera,
+    pose: &Isometry3<f64>,
+    out: &mut Sample,
+) {
     let (w, h) = (camera.width as usize, camera.height as usize);
     if out.width != w || out.height != h {
         *out = Sample::new(w, h);
@@ -438,14 +503,22 @@ pub fn render(world: &World, solids: &[Solid], camera: &Camera, pose: &Isometry3
     let rc = m3(&pose.rotation.to_rotation_matrix());
     let rct = transpose(&rc);
     let c = [0, 1, 2].map(|k| pose.translation.vector[k] as f32);
-    let (fx, fy, cx, cy) = (camera.fx as f32, camera.fy as f32, camera.cx as f32, camera.cy as f32);
+    let (fx, fy, cx, cy) = (
+        camera.fx as f32,
+        camera.fy as f32,
+        camera.cx as f32,
+        camera.cy as f32,
+    );
 
     let prepared: Vec<Prepared> = solids
         .iter()
         .enumerate()
         .filter_map(|(index, s)| {
             let rt = transpose(&s.rot);
-            let o = mul(&rt, [c[0] - s.center[0], c[1] - s.center[1], c[2] - s.center[2]]);
+            let o = mul(
+                &rt,
+                [c[0] - s.center[0], c[1] - s.center[1], c[2] - s.center[2]],
+            );
             if (0..3).all(|k| o[k].abs() <= s.half[k]) {
                 return None; // the camera is inside this box: it cannot see its faces
             }
@@ -533,7 +606,11 @@ pub fn render(world: &World, solids: &[Solid], camera: &Camera, pose: &Isometry3
                 if (u as i32) < p.u0 || (u as i32) > p.u1 {
                     continue;
                 }
-                let d = [base[0] + uf * step[0], base[1] + uf * step[1], base[2] + uf * step[2]];
+                let d = [
+                    base[0] + uf * step[0],
+                    base[1] + uf * step[1],
+                    base[2] + uf * step[2],
+                ];
                 let mut tn = f32::NEG_INFINITY;
                 let mut tf = f32::INFINITY;
                 for k in 0..3 {
@@ -572,8 +649,17 @@ pub fn render(world: &World, solids: &[Solid], camera: &Camera, pose: &Isometry3
                     let face = s.faces[axis * 2 + usize::from(sgn > 0.0)];
                     let (fu, fv, fw, fh) = face_uv(pl, s.half, axis, sgn);
                     let tex = &world.textures[face as usize];
-                    let n = [s.rot[0][axis] * sgn, s.rot[1][axis] * sgn, s.rot[2][axis] * sgn];
-                    (tex.sample(fu, fv, fw, fh), n, [0, 1, 2].map(|k| c[k] + best * dw[k]), s.dynamic)
+                    let n = [
+                        s.rot[0][axis] * sgn,
+                        s.rot[1][axis] * sgn,
+                        s.rot[2][axis] * sgn,
+                    ];
+                    (
+                        tex.sample(fu, fv, fw, fh),
+                        n,
+                        [0, 1, 2].map(|k| c[k] + best * dw[k]),
+                        s.dynamic,
+                    )
                 }
                 None => {
                     let axis = room_axis;

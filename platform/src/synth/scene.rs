@@ -195,7 +195,7 @@ impl Default for ImageSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LightSpec {
-    /// Position of the light, metres; `None` puts it under the ceiling's centre.
+    /// Position of the light, metres; `None` puts it 0.5 m under the centre of the ceiling.
     pub position: Option<[f32; 3]>,
     /// Ambient light, 0..1.
     pub ambient: f32,
@@ -335,23 +335,74 @@ pub fn builtin_materials() -> BTreeMap<String, MaterialSpec> {
     };
     use MaterialKind::*;
     [
-        ("plaster", m(Plain, [214, 208, 196], [0; 3], 8, 0.06, 2.0, false)),
-        ("plaster-blue", m(Plain, [150, 170, 196], [0; 3], 8, 0.06, 2.0, false)),
-        ("ceiling", m(Plain, [236, 236, 230], [0; 3], 8, 0.03, 2.0, false)),
-        ("wood", m(Wood, [156, 104, 60], [96, 60, 32], 6, 0.35, 1.2, false)),
-        ("wood-dark", m(Wood, [110, 70, 40], [60, 36, 20], 4, 0.35, 0.8, false)),
-        ("checker", m(Checker, [235, 235, 235], [30, 30, 30], 8, 0.0, 0.8, false)),
-        ("mosaic", m(Mosaic, [40, 90, 160], [230, 200, 90], 10, 0.0, 1.0, false)),
-        ("bricks", m(Bricks, [160, 72, 50], [200, 196, 186], 12, 0.25, 1.6, false)),
-        ("carpet", m(Mosaic, [90, 40, 40], [170, 120, 70], 16, 0.0, 0.6, false)),
-        ("cloth", m(Checker, [40, 60, 120], [200, 60, 50], 6, 0.0, 0.3, false)),
-        ("cloth-green", m(Mosaic, [30, 110, 60], [220, 220, 80], 6, 0.0, 0.4, false)),
-        ("skin", m(Plain, [220, 170, 140], [0; 3], 8, 0.08, 0.5, false)),
-        ("metal", m(Plain, [150, 150, 156], [0; 3], 8, 0.05, 0.5, false)),
-        ("fan", m(Checker, [240, 240, 240], [70, 50, 40], 2, 0.0, 0.3, false)),
-        ("poster", m(Rects, [240, 236, 220], [0; 3], 8, 0.0, 1.0, true)),
-        ("poster-mosaic", m(Mosaic, [200, 30, 40], [30, 40, 200], 7, 0.0, 1.0, true)),
-        ("poster-checker", m(Checker, [250, 250, 250], [10, 10, 10], 6, 0.0, 1.0, true)),
+        (
+            "plaster",
+            m(Plain, [214, 208, 196], [0; 3], 8, 0.06, 2.0, false),
+        ),
+        (
+            "plaster-blue",
+            m(Plain, [150, 170, 196], [0; 3], 8, 0.06, 2.0, false),
+        ),
+        (
+            "ceiling",
+            m(Plain, [236, 236, 230], [0; 3], 8, 0.03, 2.0, false),
+        ),
+        (
+            "wood",
+            m(Wood, [156, 104, 60], [96, 60, 32], 6, 0.35, 1.2, false),
+        ),
+        (
+            "wood-dark",
+            m(Wood, [110, 70, 40], [60, 36, 20], 4, 0.35, 0.8, false),
+        ),
+        (
+            "checker",
+            m(Checker, [235, 235, 235], [30, 30, 30], 8, 0.0, 0.8, false),
+        ),
+        (
+            "mosaic",
+            m(Mosaic, [40, 90, 160], [230, 200, 90], 10, 0.0, 1.0, false),
+        ),
+        (
+            "bricks",
+            m(Bricks, [160, 72, 50], [200, 196, 186], 12, 0.25, 1.6, false),
+        ),
+        (
+            "carpet",
+            m(Mosaic, [90, 40, 40], [170, 120, 70], 16, 0.0, 0.6, false),
+        ),
+        (
+            "cloth",
+            m(Checker, [40, 60, 120], [200, 60, 50], 6, 0.0, 0.3, false),
+        ),
+        (
+            "cloth-green",
+            m(Mosaic, [30, 110, 60], [220, 220, 80], 6, 0.0, 0.4, false),
+        ),
+        (
+            "skin",
+            m(Plain, [220, 170, 140], [0; 3], 8, 0.08, 0.5, false),
+        ),
+        (
+            "metal",
+            m(Plain, [150, 150, 156], [0; 3], 8, 0.05, 0.5, false),
+        ),
+        (
+            "fan",
+            m(Checker, [240, 240, 240], [70, 50, 40], 2, 0.0, 0.3, false),
+        ),
+        (
+            "poster",
+            m(Rects, [240, 236, 220], [0; 3], 8, 0.0, 1.0, true),
+        ),
+        (
+            "poster-mosaic",
+            m(Mosaic, [200, 30, 40], [30, 40, 200], 7, 0.0, 1.0, true),
+        ),
+        (
+            "poster-checker",
+            m(Checker, [250, 250, 250], [10, 10, 10], 6, 0.0, 1.0, true),
+        ),
     ]
     .into_iter()
     .map(|(n, s)| (n.to_string(), s))
@@ -686,7 +737,13 @@ impl Scene {
             self.materials.insert(name.clone(), spec.get_ref().clone());
         }
         let known = |m: &str| self.materials.contains_key(m);
-        let names = || self.materials.keys().cloned().collect::<Vec<_>>().join(", ");
+        let names = || {
+            self.materials
+                .keys()
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
 
         let room = self.file.room.get_ref();
         let rs = self.file.room.span();
@@ -700,7 +757,10 @@ impl Scene {
             if !known(m) {
                 return self.err(
                     rs,
-                    format!("a known material for the room, not `{m}` (known: {})", names()),
+                    format!(
+                        "a known material for the room, not `{m}` (known: {})",
+                        names()
+                    ),
                 );
             }
         }
@@ -708,7 +768,10 @@ impl Scene {
         let finite3 = |v: &[f32; 3]| v.iter().all(|x| x.is_finite());
         for b in &self.file.boxes {
             let s = b.get_ref();
-            if !finite3(&s.center) || !finite3(&s.rotation_deg) || s.size.iter().any(|&x| !(x > 0.0 && x.is_finite())) {
+            if !finite3(&s.center)
+                || !finite3(&s.rotation_deg)
+                || s.size.iter().any(|&x| !(x > 0.0 && x.is_finite()))
+            {
                 return self.err(b.span(), "a box with finite center, positive size");
             }
             for m in std::iter::once(&s.material).chain(s.top.iter()) {
@@ -731,7 +794,11 @@ impl Scene {
             if !known(&s.material) {
                 return self.err(
                     p.span(),
-                    format!("a known material, not `{}` (known: {})", s.material, names()),
+                    format!(
+                        "a known material, not `{}` (known: {})",
+                        s.material,
+                        names()
+                    ),
                 );
             }
         }
@@ -752,7 +819,11 @@ impl Scene {
             if !known(&s.material) {
                 return self.err(
                     p.span(),
-                    format!("a known material, not `{}` (known: {})", s.material, names()),
+                    format!(
+                        "a known material, not `{}` (known: {})",
+                        s.material,
+                        names()
+                    ),
                 );
             }
         }
@@ -773,7 +844,11 @@ impl Scene {
             if !known(&s.material) {
                 return self.err(
                     f.span(),
-                    format!("a known material, not `{}` (known: {})", s.material, names()),
+                    format!(
+                        "a known material, not `{}` (known: {})",
+                        s.material,
+                        names()
+                    ),
                 );
             }
         }
@@ -786,14 +861,17 @@ impl Scene {
             ));
         }
         let film_ok = c.film_mm.iter().all(|&x| x > 0.0 && x.is_finite());
-        if !(c.focal_mm > 0.0 && c.focal_mm.is_finite()) || !film_ok {
+        if !(c.focal_mm > 0.0 && c.focal_mm.is_finite() && film_ok) {
             return Err(Error::invalid(
                 &self.source,
                 "[camera] focal_mm and film_mm must be positive",
             ));
         }
         if !(c.rate_hz > 0.0 && c.rate_hz <= 10_000.0) {
-            return Err(Error::invalid(&self.source, "[camera] rate_hz must be in (0, 10000]"));
+            return Err(Error::invalid(
+                &self.source,
+                "[camera] rate_hz must be in (0, 10000]",
+            ));
         }
         let d = &self.file.depth;
         let depth_ok = d.min_m >= 0.0
@@ -813,12 +891,13 @@ impl Scene {
             ));
         }
         let i = &self.file.image;
-        if !(i.noise >= 0.0 && i.noise < 100.0)
-            || !(1..=16).contains(&i.blur_samples)
-            || !(i.exposure_s >= 0.0 && i.exposure_s < 1.0)
-            || !(i.exposure_variation >= 0.0 && i.exposure_variation < 1.0)
-            || !(i.exposure_period_s > 0.0)
-        {
+        let image_ok = (0.0..100.0).contains(&i.noise)
+            && (1..=16).contains(&i.blur_samples)
+            && (0.0..1.0).contains(&i.exposure_s)
+            && (0.0..1.0).contains(&i.exposure_variation)
+            && i.exposure_period_s > 0.0
+            && i.exposure_period_s.is_finite();
+        if !image_ok {
             return Err(Error::invalid(
                 &self.source,
                 "[image] expects noise in 0..100, blur_samples in 1..16, exposure_s in 0..1, \
@@ -830,14 +909,26 @@ impl Scene {
         };
         let (t, ts) = (spanned.get_ref(), spanned.span());
         let all_finite = t.center.iter().flatten().all(|x| x.is_finite())
-            && t.position_amplitude_m.iter().flatten().all(|x| x.is_finite())
-            && t.rotation_amplitude_deg.iter().flatten().all(|x| x.is_finite())
-            && t.loop_radius_m.iter().flatten().all(|x| x.is_finite())
-            && [t.yaw_deg, t.pitch_deg, t.look_offset_deg, t.frequency_hz, t.rotation_frequency_hz]
+            && t.position_amplitude_m
                 .iter()
                 .flatten()
-                .all(|x| x.is_finite());
-        if !all_finite || t.loop_period_s.is_some_and(|p| !(p > 0.0)) {
+                .all(|x| x.is_finite())
+            && t.rotation_amplitude_deg
+                .iter()
+                .flatten()
+                .all(|x| x.is_finite())
+            && t.loop_radius_m.iter().flatten().all(|x| x.is_finite())
+            && [
+                t.yaw_deg,
+                t.pitch_deg,
+                t.look_offset_deg,
+                t.frequency_hz,
+                t.rotation_frequency_hz,
+            ]
+            .iter()
+            .flatten()
+            .all(|x| x.is_finite());
+        if !all_finite || t.loop_period_s.is_some_and(|p| p <= 0.0 || p.is_nan()) {
             return self.err(ts, "a trajectory with finite values and loop_period_s > 0");
         }
         Ok(())
@@ -854,7 +945,10 @@ mod tests {
             let s = Scene::preset(name).unwrap();
             assert!(s.file.room.get_ref().size[0] > 1.0, "{name}");
         }
-        assert!(Scene::preset("nope").unwrap_err().to_string().contains("room-static"));
+        assert!(Scene::preset("nope")
+            .unwrap_err()
+            .to_string()
+            .contains("room-static"));
     }
 
     #[test]
@@ -863,12 +957,17 @@ mod tests {
         let e = Scene::parse(p, "[room]\nsize = [4, 4, 2.5]\ncolour = 3\n")
             .unwrap_err()
             .to_string();
-        assert!(e.starts_with("s.toml:3: expected a valid scene file"), "{e}");
+        assert!(
+            e.starts_with("s.toml:3: expected a valid scene file"),
+            "{e}"
+        );
         let e = Scene::parse(p, "[room]\nsize = [4, 4, 2.5]\n\n[[boxes]]\ncenter = [1, 1, 0.5]\nsize = [1, 1, 1]\nmaterial = \"unobtainium\"\n")
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("s.toml:4: expected a known material"), "{e}");
-        let e = Scene::parse(p, "[room]\nsize = [4, -4, 2.5]\n").unwrap_err().to_string();
+        let e = Scene::parse(p, "[room]\nsize = [4, -4, 2.5]\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("s.toml:1: expected room size"), "{e}");
     }
 }

@@ -39,20 +39,17 @@ impl Texture {
     /// face of size `w x h` metres; nearest texel.
     #[inline]
     pub fn sample(&self, u: f32, v: f32, w: f32, h: f32) -> [u8; 3] {
+        let (tw, th) = (self.width as i32, self.height as i32);
         let (x, y) = if self.fit {
-            let x = (u / w * self.width as f32) as i64;
-            let y = (v / h * self.height as f32) as i64;
-            (
-                x.clamp(0, self.width as i64 - 1) as usize,
-                y.clamp(0, self.height as i64 - 1) as usize,
-            )
+            // `as` saturates (and maps NaN to 0), so the clamp keeps every index inside.
+            let x = (u / w * tw as f32) as i32;
+            let y = (v / h * th as f32) as i32;
+            (x.clamp(0, tw - 1), y.clamp(0, th - 1))
         } else {
             let s = 1.0 / self.tile_m;
-            let x = ((u * s * self.width as f32).floor() as i64).rem_euclid(self.width as i64);
-            let y = ((v * s * self.height as f32).floor() as i64).rem_euclid(self.height as i64);
-            (x as usize, y as usize)
+            (wrap(u * s * tw as f32, tw), wrap(v * s * th as f32, th))
         };
-        self.texels[y * self.width + x]
+        self.texels[y as usize * self.width + x as usize]
     }
 
     /// Builds the texture of a material; `seed` and `name` fix its random layout, `image_dirs`
@@ -90,12 +87,28 @@ impl Texture {
     }
 }
 
+/// `floor(x)` wrapped into `0..n`, without a call to `floorf` (a power-of-two `n` takes a mask).
+#[inline]
+fn wrap(x: f32, n: i32) -> i32 {
+    let i = x as i32;
+    let i = i - i32::from(x < i as f32);
+    if n & (n - 1) == 0 {
+        i & (n - 1)
+    } else {
+        i.rem_euclid(n)
+    }
+}
+
 fn scale(c: [u8; 3], f: f32) -> [u8; 3] {
     c.map(|v| (v as f32 * f).round().clamp(0.0, 255.0) as u8)
 }
 
 fn lerp(a: [u8; 3], b: [u8; 3], t: f32) -> [u8; 3] {
-    [0, 1, 2].map(|k| (a[k] as f32 + (b[k] as f32 - a[k] as f32) * t).round().clamp(0.0, 255.0) as u8)
+    [0, 1, 2].map(|k| {
+        (a[k] as f32 + (b[k] as f32 - a[k] as f32) * t)
+            .round()
+            .clamp(0.0, 255.0) as u8
+    })
 }
 
 /// Smooth value noise in `[0, 1]`: random values on a `cells x cells` grid, bilinearly
@@ -128,7 +141,12 @@ fn plain(spec: &MaterialSpec, rng: &mut Rng) -> Vec<[u8; 3]> {
     coarse
         .iter()
         .zip(&fine)
-        .map(|(&c, &f)| scale(spec.color, 1.0 + spec.contrast * (0.7 * c + 0.3 * f - 0.5) * 2.0))
+        .map(|(&c, &f)| {
+            scale(
+                spec.color,
+                1.0 + spec.contrast * (0.7 * c + 0.3 * f - 0.5) * 2.0,
+            )
+        })
         .collect()
 }
 
@@ -213,7 +231,13 @@ fn wood(spec: &MaterialSpec, rng: &mut Rng) -> Vec<[u8; 3]> {
     let ph = (n / planks).max(1);
     let grain = value_noise(rng, 16);
     let rows: Vec<(usize, f32, f32)> = (0..planks)
-        .map(|_| (rng.below(n), rng.range(0.85, 1.15), rng.range(0.0, 6.28)))
+        .map(|_| {
+            (
+                rng.below(n),
+                rng.range(0.85, 1.15),
+                rng.range(0.0, std::f32::consts::TAU),
+            )
+        })
         .collect();
     (0..n * n)
         .map(|i| {
@@ -249,7 +273,10 @@ fn bricks(spec: &MaterialSpec, rng: &mut Rng) -> Vec<[u8; 3]> {
             if y % bh < mortar || xs % bw < mortar {
                 spec.color2
             } else {
-                scale(spec.color, jitter[(row % rows) * per_row + (xs / bw) % per_row])
+                scale(
+                    spec.color,
+                    jitter[(row % rows) * per_row + (xs / bw) % per_row],
+                )
             }
         })
         .collect()
@@ -265,11 +292,18 @@ pub fn load_image(path: &Path) -> Result<Texture> {
         } else if bytes.starts_with(&[0xFF, 0xD8]) {
             decode_jpeg_rgb(path, &bytes)
         } else {
-            Err(Error::invalid(path, "not a PNG or JPEG image (unknown signature)"))
+            Err(Error::invalid(
+                path,
+                "not a PNG or JPEG image (unknown signature)",
+            ))
         }
     }));
-    let (width, height, texels) = caught
-        .unwrap_or_else(|_| Err(Error::invalid(path, "the image decoder failed on this file")))?;
+    let (width, height, texels) = caught.unwrap_or_else(|_| {
+        Err(Error::invalid(
+            path,
+            "the image decoder failed on this file",
+        ))
+    })?;
     Ok(Texture {
         width,
         height,
@@ -338,7 +372,11 @@ fn decode_jpeg_rgb(path: &Path, bytes: &[u8]) -> Result<Decoded> {
     if pixels.len() != w * h * 3 {
         return Err(Error::invalid(path, "bad JPEG: truncated pixel data"));
     }
-    Ok((w, h, pixels.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()))
+    Ok((
+        w,
+        h,
+        pixels.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+    ))
 }
 
 /// The image files (`.png`, `.jpg`, `.jpeg`) of a folder, sorted by name.

@@ -65,7 +65,8 @@ impl Motion {
             yaw: (spec.yaw_deg.unwrap_or(0.0) as f64).to_radians(),
             pitch: (spec.pitch_deg.unwrap_or(-10.0) as f64).to_radians(),
             position_amplitude: f64s(spec.position_amplitude_m.unwrap_or(pa)),
-            rotation_amplitude: f64s(spec.rotation_amplitude_deg.unwrap_or(ra)).map(f64::to_radians),
+            rotation_amplitude: f64s(spec.rotation_amplitude_deg.unwrap_or(ra))
+                .map(f64::to_radians),
             frequency: spec.frequency_hz.unwrap_or(f) as f64,
             rotation_frequency: spec.rotation_frequency_hz.unwrap_or(rf) as f64,
             loop_radius: spec
@@ -93,8 +94,10 @@ impl Motion {
         for (k, pk) in p.iter_mut().enumerate() {
             *pk = self.center[k] + self.position_amplitude[k] * self.sway(k, self.frequency, t);
         }
-        let mut yaw = self.yaw + self.rotation_amplitude[0] * self.sway(3, self.rotation_frequency, t);
-        let pitch = self.pitch + self.rotation_amplitude[1] * self.sway(4, self.rotation_frequency, t);
+        let mut yaw =
+            self.yaw + self.rotation_amplitude[0] * self.sway(3, self.rotation_frequency, t);
+        let pitch =
+            self.pitch + self.rotation_amplitude[1] * self.sway(4, self.rotation_frequency, t);
         let roll = self.rotation_amplitude[2] * self.sway(5, self.rotation_frequency, t);
         if self.kind == TrajectoryKind::Loop {
             let th = TAU * t / self.loop_period;
@@ -148,9 +151,13 @@ mod tests {
         let spec = TrajectorySpec::default();
         let a = Motion::new(&spec, [6.0, 5.0, 2.7], 1);
         let b = Motion::new(&spec, [6.0, 5.0, 2.7], 2);
-        assert_eq!(a.pose(1.0), Motion::new(&spec, [6.0, 5.0, 2.7], 1).pose(1.0));
+        assert_eq!(
+            a.pose(1.0),
+            Motion::new(&spec, [6.0, 5.0, 2.7], 1).pose(1.0)
+        );
         assert_ne!(a.pose(1.0), b.pose(1.0));
-        let d = (a.pose(1.0).translation.vector - a.pose(1.0 + 1.0 / 30.0).translation.vector).norm();
+        let d =
+            (a.pose(1.0).translation.vector - a.pose(1.0 + 1.0 / 30.0).translation.vector).norm();
         assert!(d < 0.05, "{d}");
     }
 }

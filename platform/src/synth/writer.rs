@@ -53,7 +53,14 @@ pub struct SynthSummary {
 }
 
 /// Encodes an image as PNG with fast compression into `path`.
-pub fn write_png(path: &Path, width: usize, height: usize, color: png::ColorType, depth16: bool, data: &[u8]) -> Result<()> {
+pub fn write_png(
+    path: &Path,
+    width: usize,
+    height: usize,
+    color: png::ColorType,
+    depth16: bool,
+    data: &[u8],
+) -> Result<()> {
     let bytes = encode_png(width, height, color, depth16, data, png::Compression::Fast)
         .map_err(|e| Error::invalid(path, format!("PNG encoding failed: {e}")))?;
     std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
@@ -72,7 +79,11 @@ pub fn encode_png(
     {
         let mut enc = png::Encoder::new(&mut out, width as u32, height as u32);
         enc.set_color(color);
-        enc.set_depth(if depth16 { png::BitDepth::Sixteen } else { png::BitDepth::Eight });
+        enc.set_depth(if depth16 {
+            png::BitDepth::Sixteen
+        } else {
+            png::BitDepth::Eight
+        });
         enc.set_compression(compression);
         let mut w = enc.write_header()?;
         w.write_image_data(data)?;
@@ -87,17 +98,47 @@ fn frame_name(stamp: f64) -> String {
 
 fn write_frame(dir: &Path, stamp: f64, f: &FrameImages) -> Result<()> {
     let name = frame_name(stamp);
-    write_png(&dir.join("rgb").join(&name), f.width, f.height, png::ColorType::Rgb, false, &f.rgb)?;
+    write_png(
+        &dir.join("rgb").join(&name),
+        f.width,
+        f.height,
+        png::ColorType::Rgb,
+        false,
+        &f.rgb,
+    )?;
     let be: Vec<u8> = f.depth.iter().flat_map(|d| d.to_be_bytes()).collect();
-    write_png(&dir.join("depth").join(&name), f.width, f.height, png::ColorType::Grayscale, true, &be)?;
-    write_png(&dir.join("mask").join(&name), f.width, f.height, png::ColorType::Grayscale, false, &f.mask)
+    write_png(
+        &dir.join("depth").join(&name),
+        f.width,
+        f.height,
+        png::ColorType::Grayscale,
+        true,
+        &be,
+    )?;
+    write_png(
+        &dir.join("mask").join(&name),
+        f.width,
+        f.height,
+        png::ColorType::Grayscale,
+        false,
+        &f.mask,
+    )
 }
 
 fn list(what: &str, synth: &Synthesizer, frames: usize, folder: &str) -> String {
     let mut s = String::new();
-    let name = synth.scene.file.name.clone().unwrap_or_else(|| "scene".into());
+    let name = synth
+        .scene
+        .file
+        .name
+        .clone()
+        .unwrap_or_else(|| "scene".into());
     let _ = writeln!(s, "# {what}");
-    let _ = writeln!(s, "# synthetic sequence '{name}' (slam synth, seed {})", synth.seed);
+    let _ = writeln!(
+        s,
+        "# synthetic sequence '{name}' (slam synth, seed {})",
+        synth.seed
+    );
     let _ = writeln!(s, "# timestamp filename");
     for i in 0..frames {
         let t = synth.stamp(i);
@@ -108,7 +149,11 @@ fn list(what: &str, synth: &Synthesizer, frames: usize, folder: &str) -> String 
 
 /// Renders `options.frames` frames of `synth` into `options.out`; `progress` is called with the
 /// number of frames done after each frame (from the calling thread).
-pub fn write_sequence(synth: &Synthesizer, options: &SynthOptions, progress: &mut dyn FnMut(usize)) -> Result<SynthSummary> {
+pub fn write_sequence(
+    synth: &Synthesizer,
+    options: &SynthOptions,
+    progress: &mut dyn FnMut(usize),
+) -> Result<SynthSummary> {
     let dir = &options.out;
     if options.frames == 0 {
         return Err(Error::data("--frames must be at least 1"));
@@ -135,7 +180,8 @@ pub fn write_sequence(synth: &Synthesizer, options: &SynthOptions, progress: &mu
     let (valid, dynamic) = std::thread::scope(|s| {
         for _ in 0..threads {
             let tx = tx.clone();
-            let (next, stop, first_error, tiles, wanted) = (&next, &stop, &first_error, &tiles, &wanted);
+            let (next, stop, first_error, tiles, wanted) =
+                (&next, &stop, &first_error, &tiles, &wanted);
             s.spawn(move || {
                 let mut scratch = Scratch::default();
                 loop {
@@ -149,11 +195,17 @@ pub fn write_sequence(synth: &Synthesizer, options: &SynthOptions, progress: &mu
                     let f = synth.frame(i, &mut scratch);
                     if wanted.contains(&i) {
                         let tile = Tile::of(&f, &synth.scene.file.depth);
-                        tiles.lock().unwrap_or_else(|p| p.into_inner()).push((i, tile));
+                        tiles
+                            .lock()
+                            .unwrap_or_else(|p| p.into_inner())
+                            .push((i, tile));
                     }
                     if let Err(e) = write_frame(dir, synth.stamp(i), &f) {
                         stop.store(true, Ordering::Relaxed);
-                        first_error.lock().unwrap_or_else(|p| p.into_inner()).get_or_insert(e);
+                        first_error
+                            .lock()
+                            .unwrap_or_else(|p| p.into_inner())
+                            .get_or_insert(e);
                         break;
                     }
                     let valid = f.depth.iter().filter(|&&d| d > 0).count() as u64;
@@ -184,7 +236,15 @@ pub fn write_sequence(synth: &Synthesizer, options: &SynthOptions, progress: &mu
     };
     write("rgb.txt", list("color images", synth, frames, "rgb"))?;
     write("depth.txt", list("depth maps", synth, frames, "depth"))?;
-    write("mask.txt", list("masks of moving objects (255 = moving)", synth, frames, "mask"))?;
+    write(
+        "mask.txt",
+        list(
+            "masks of moving objects (255 = moving)",
+            synth,
+            frames,
+            "mask",
+        ),
+    )?;
     let gt = Trajectory::from_poses(
         (0..frames)
             .map(|i| StampedPose {
