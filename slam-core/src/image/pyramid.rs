@@ -142,7 +142,8 @@ impl<'s> Pyramid<'s> {
         config: &PyramidConfig,
         storage: &'s mut [u8],
     ) -> Result<Self, Error> {
-        let mut p = Self::new(src.width(), src.height(), config, storage)?;
+        // Every level is overwritten by rebuild(), so the storage is not zeroed first.
+        let mut p = Self::carve(src.width(), src.height(), config, storage)?;
         p.rebuild(src)?;
         Ok(p)
     }
@@ -150,6 +151,19 @@ impl<'s> Pyramid<'s> {
     /// Carves an empty (all-zero) pyramid for `width x height` frames out of `storage`; fill it
     /// with [`Pyramid::rebuild`].
     pub fn new(
+        width: usize,
+        height: usize,
+        config: &PyramidConfig,
+        storage: &'s mut [u8],
+    ) -> Result<Self, Error> {
+        let p = Self::carve(width, height, config, storage)?;
+        p.storage.fill(0);
+        Ok(p)
+    }
+
+    /// Checks the configuration and lays the levels out in `storage`, leaving its bytes as
+    /// they are.
+    fn carve(
         width: usize,
         height: usize,
         config: &PyramidConfig,
@@ -186,7 +200,6 @@ impl<'s> Pyramid<'s> {
             *off = offset;
             offset += size.0 * size.1;
         }
-        storage.fill(0);
         Ok(Self {
             storage,
             levels: config.levels,
@@ -344,8 +357,12 @@ fn downsample_taps<const T: usize>(
         }
         // Horizontal: largest sum 65280 * 65536 + 2^23 < 2^32.
         let round_h = 1u32 << (shift_h - 1);
-        for (x, o) in out.iter_mut().enumerate() {
-            let (ix, fx) = sample_pos_q16(x, inv);
+        // Sample positions advance by `inv` per output pixel: q_x = x * inv + inv / 2 - 0.5,
+        // the same values as sample_pos_q16, without a multiplication per pixel.
+        let mut q = (inv / 2).saturating_sub(32_768);
+        for o in out.iter_mut() {
+            let (ix, fx) = ((q >> 16) as usize, ((q >> 8) & 0xFF) as u32);
+            q += inv;
             let wx = weights::<T>(fx, &g);
             let mut acc = round_h;
             if ix >= r && ix + T - r <= sw {
