@@ -1,6 +1,6 @@
 //! The `slam synth` subcommand: its arguments and what it does, with a progress bar.
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 
 use clap::Args;
@@ -55,9 +55,11 @@ pub struct SynthArgs {
 
 /// Runs `slam synth`.
 pub fn run(args: &SynthArgs) -> Result<()> {
+    // Written with `writeln!` and errors ignored: a closed pipe (`| head`) is not a failure.
+    let mut stdout = std::io::stdout().lock();
     if args.list_presets {
         for (name, what, _) in PRESETS {
-            println!("{name:14} {what}");
+            let _ = writeln!(stdout, "{name:14} {what}");
         }
         return Ok(());
     }
@@ -72,10 +74,11 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         }
     };
     if args.print_scene {
-        match &args.preset {
-            Some(p) => print!("{}", preset_text(p).unwrap_or_default()),
-            None => print!("{}", scene.text),
-        }
+        let text = match &args.preset {
+            Some(p) => preset_text(p).unwrap_or_default(),
+            None => scene.text.as_str(),
+        };
+        let _ = write!(stdout, "{text}");
         return Ok(());
     }
     let out = args
@@ -115,7 +118,8 @@ pub fn run(args: &SynthArgs) -> Result<()> {
     bar.finish_and_clear();
     let summary = summary?;
     let c = &synth.camera;
-    println!(
+    let _ = writeln!(
+        stdout,
         "wrote {} frames {}x{} to {} in {:.2} s ({:.1} frames/s)",
         summary.frames,
         c.width,
@@ -124,7 +128,7 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         summary.seconds,
         summary.frames as f64 / summary.seconds.max(1e-9)
     );
-    println!(
+    let _ = writeln!(stdout,
         "camera fx {:.3} fy {:.3} cx {} cy {}, depth factor {}; depth valid {:.1} %, moving pixels {:.1} %",
         c.fx,
         c.fy,
@@ -135,7 +139,7 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         100.0 * summary.dynamic
     );
     if let Some(p) = &args.preview {
-        println!("preview {}", p.display());
+        let _ = writeln!(stdout, "preview {}", p.display());
     }
     Ok(())
 }
