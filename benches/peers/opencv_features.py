@@ -76,6 +76,12 @@ def pyramid_area(img, levels=4, scale=0.6):
 
 
 def main():
+    import argparse
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--check-only", action="store_true",
+                    help="only compare the corners with cv2.FAST (no timing); for CI")
+    args = ap.parse_args()
     cv2.setNumThreads(1)
     if not IMAGES.exists():
         sys.exit(f"{IMAGES}: missing; run `cargo bench --bench features` first")
@@ -98,6 +104,11 @@ def main():
             same = ours == theirs
             mismatches += 0 if same else 1
             print(f"{name:<22} {'fast corners':<22} {len(ours):>10} {len(theirs):>10} {'identical' if same else 'DIFFERENT':>12}")
+        else:
+            mismatches += 1
+            print(f"{name}: {ours_file} missing")
+        if args.check_only:
+            continue
         t_cv = median_time(lambda: fast.detect(img))
         t_us = rust_median(group, "fast")
         row(name, "fast (level 0)", t_us, t_cv)
