@@ -20,7 +20,11 @@ fn rows() -> Vec<(&'static str, usize, usize)> {
             pyramid_storage_bytes(320, 240, p.levels, p.scale),
             pyramid_storage_bytes(640, 480, p.levels, p.scale),
         ),
-        ("FAST scratch", extractor_scratch_bytes(320), extractor_scratch_bytes(640)),
+        (
+            "FAST scratch",
+            extractor_scratch_bytes(320),
+            extractor_scratch_bytes(640),
+        ),
         (
             "extractor (candidate buffer)",
             size_of::<Extractor<SMOKE_CANDIDATES>>(),
@@ -50,8 +54,16 @@ fn fmt(n: usize) -> String {
 fn memory_layout_md_matches_the_code() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/memory-layout.md");
     let doc = std::fs::read_to_string(path).expect("memory-layout.md at the top level");
-    assert_eq!(size_of::<Keypoint>(), 12, "Keypoint size changed: update memory-layout.md");
-    assert_eq!(size_of::<Candidate>(), 20, "Candidate size changed: update memory-layout.md");
+    assert_eq!(
+        size_of::<Keypoint>(),
+        12,
+        "Keypoint size changed: update memory-layout.md"
+    );
+    assert_eq!(
+        size_of::<Candidate>(),
+        20,
+        "Candidate size changed: update memory-layout.md"
+    );
     for (name, a, b) in rows() {
         println!("{name}: {} / {}", fmt(a), fmt(b));
     }
