@@ -1,8 +1,11 @@
 //! Geometry: image points, small linear algebra and robust estimators.
 
+pub mod camera;
 pub mod homography;
 pub mod linalg;
+pub mod p3p;
 pub mod point;
+pub mod se3;
 
 pub use homography::{ransac_homography, Homography, RansacConfig};
 pub use point::Point2;
