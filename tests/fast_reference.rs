@@ -145,7 +145,11 @@ fn image(kind: u32, seed: u32, w: usize, h: usize) -> Vec<u8> {
             let (a, b) = (rng.next_u32() as u8, rng.next_u32() as u8);
             for y in 0..h {
                 for x in 0..w {
-                    img[y * w + x] = if (x / sq + y / sq) % 2 == 0 { a } else { b };
+                    img[y * w + x] = if (x / sq + y / sq).is_multiple_of(2) {
+                        a
+                    } else {
+                        b
+                    };
                 }
             }
         }
@@ -176,7 +180,7 @@ fn fast_matches_brute_force_on_hundreds_of_images() {
             let view = ImageView::packed(&img, w, h).unwrap();
             let t = thresholds[(seed + kind) as usize % thresholds.len()];
             for nonmax in [true, false] {
-                let border = if seed % 4 == 0 { 5 } else { 3 };
+                let border = if seed.is_multiple_of(4) { 5 } else { 3 };
                 let cfg = FastConfig {
                     threshold: t,
                     border_px: border,

@@ -151,11 +151,25 @@ fn eval(args: &EvalArgs) -> Result<()> {
         );
     }
     if args.json {
-        println!("{:#}", report.to_json());
+        emit(&format!("{:#}\n", report.to_json()))
     } else {
-        print!("{report}");
+        emit(&format!("{report}"))
     }
-    Ok(())
+}
+
+/// Writes command output to stdout. A closed pipe (`slam info D | head`) ends the output
+/// quietly instead of panicking as `println!` would.
+fn emit(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        Err(e) => Err(platform::error::Error::io(
+            std::path::Path::new("<stdout>"),
+            e,
+        )),
+        Ok(()) => Ok(()),
+    }
 }
 
 fn info(args: &InfoArgs) -> Result<()> {
@@ -163,12 +177,13 @@ fn info(args: &InfoArgs) -> Result<()> {
     print_warnings(&dataset.warnings, 10);
     let info = DatasetInfo::of(&dataset);
     if args.json {
-        println!("{:#}", info.to_json());
+        emit(&format!("{:#}\n", info.to_json()))
     } else {
-        println!("folder            {}", dataset.root.display());
-        println!("{info}");
+        emit(&format!(
+            "folder            {}\n{info}\n",
+            dataset.root.display()
+        ))
     }
-    Ok(())
 }
 
 fn main() -> ExitCode {

@@ -67,7 +67,7 @@ fn thin<T: Copy>(v: &[T]) -> Vec<T> {
     }
     let k = v.len().div_ceil(MAX_POINTS);
     let mut out: Vec<T> = v.iter().step_by(k).copied().collect();
-    if (v.len() - 1) % k != 0 {
+    if !(v.len() - 1).is_multiple_of(k) {
         out.push(v[v.len() - 1]);
     }
     out

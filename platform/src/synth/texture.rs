@@ -156,7 +156,7 @@ fn checker(spec: &MaterialSpec) -> Vec<[u8; 3]> {
     (0..n * n)
         .map(|i| {
             let (x, y) = (i % n / cell, i / n / cell);
-            if (x + y) % 2 == 0 {
+            if (x + y).is_multiple_of(2) {
                 spec.color
             } else {
                 spec.color2
@@ -244,7 +244,7 @@ fn wood(spec: &MaterialSpec, rng: &mut Rng) -> Vec<[u8; 3]> {
             let (x, y) = (i % n, i / n);
             let (offset, shade, phase) = rows[(y / ph) % planks];
             let xs = (x + offset) % n;
-            if y % ph == 0 || xs % (n / 2) == 0 {
+            if y.is_multiple_of(ph) || xs.is_multiple_of(n / 2) {
                 return scale(spec.color2, 0.6);
             }
             let g = grain[(y % n) * n + xs];
