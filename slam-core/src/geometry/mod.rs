@@ -4,6 +4,7 @@ pub mod camera;
 pub mod homography;
 pub mod linalg;
 pub mod p3p;
+pub mod pnp;
 pub mod point;
 pub mod se3;
 
