@@ -282,7 +282,10 @@ fn split_degenerate_conic(d0: &Matrix3<f64>) -> Option<(f64, Vector3<f64>, [Vect
     let k12 = u.dot(&(d0 * v));
     let k22 = v.dot(&(d0 * v));
     let (dirs, quality) = zero_directions(k11, k12, k22)?;
-    let planes = dirs.map(|z| (u * z[0] + v * z[1]).normalize());
+    let planes = dirs.map(|z| {
+        let w = u * z[0] + v * z[1];
+        w / w.norm()
+    });
     if !planes.iter().all(|p| p.iter().all(|c| c.is_finite())) {
         return None;
     }
@@ -303,12 +306,16 @@ fn zero_directions(k11: f64, k12: f64, k22: f64) -> Option<([[f64; 2]; 2], f64)>
         return None;
     }
     let sq = ComplexField::sqrt(disc.max(0.0));
-    let dirs = if k11.abs() >= k22.abs() {
-        // s / t = (-k12 +- sq) / k11.
-        [[-k12 + sq, k11], [-k12 - sq, k11]]
+    // The root without cancellation, then the other from the product of the roots:
+    // s/t = q/k11 and s/t = k22/q, i.e. the directions (q, k11) and (k22, q).
+    let q = -(k12 + if k12 >= 0.0 { sq } else { -sq });
+    let dirs = if q != 0.0 {
+        [[q, k11], [k22, q]]
+    } else if k11 != 0.0 {
+        // k12 = 0 and k22 = 0: the form is k11 s^2, a double direction s = 0.
+        [[0.0, 1.0], [0.0, 1.0]]
     } else {
-        // t / s = (-k12 +- sq) / k22.
-        [[k22, -k12 + sq], [k22, -k12 - sq]]
+        [[1.0, 0.0], [1.0, 0.0]]
     };
     Some((dirs, quality))
 }
@@ -654,6 +661,33 @@ mod tests {
                 assert!(s.is_finite());
             }
         }
+    }
+
+    #[test]
+    fn binary_form_zero_directions() {
+        let on_form = |k: [f64; 3], z: [f64; 2]| {
+            let v = k[0] * z[0] * z[0] + 2.0 * k[1] * z[0] * z[1] + k[2] * z[1] * z[1];
+            let n = z[0] * z[0] + z[1] * z[1];
+            n > 0.0 && v.abs() < 1e-12 * n
+        };
+        for k in [
+            [1.0, 0.5, -2.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 3.0],
+            [3.0, 0.0, 0.0],
+            [1.0, 1.0, 1.0],
+            [-1e-8, 2.0, 1e8],
+        ] {
+            let (dirs, quality) = zero_directions(k[0], k[1], k[2]).unwrap();
+            assert!(quality >= 0.0);
+            for z in dirs {
+                assert!(on_form(k, z), "{k:?}: {z:?}");
+            }
+        }
+        // Complex directions.
+        assert!(zero_directions(1.0, 0.0, 1.0).is_none());
+        assert!(zero_directions(0.0, 0.0, 0.0).is_none());
+        assert!(zero_directions(f64::NAN, 0.0, 1.0).is_none());
     }
 
     #[test]

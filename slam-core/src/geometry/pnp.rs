@@ -68,8 +68,9 @@ pub struct PnpConfig {
     /// Huber estimator for Gaussian noise) at the 0.5 to 1 px noise of tracked points. Must be
     /// positive.
     pub huber_delta_px: f32,
-    /// Levenberg-Marquardt iterations of each of the two refinement passes. Default 10 (from a
-    /// P3P hypothesis the cost settles in 3 to 5).
+    /// Largest number of Levenberg-Marquardt iterations of each refinement pass. Default 10;
+    /// a pass stops earlier once every step component is below `1e-6` (m or rad) or the cost
+    /// falls by less than `1e-5` of itself.
     pub refine_iterations: u32,
     /// Fewest inliers for a pose to be returned. Default 10; at least 4.
     pub min_inliers: usize,
@@ -318,7 +319,9 @@ fn refine(
             let next = Pose::exp(&step).compose(&pose);
             let next_cost = robust_cost(&next, world, pixels, camera, mask, delta);
             if next.is_finite() && next_cost <= cost {
-                let small = step.iter().all(|v| v.abs() < 1e-7);
+                // Converged: a step under a micrometre / microradian, or a cost decrease
+                // at the level of f32 rounding of the sum.
+                let small = step.iter().all(|v| v.abs() < 1e-6) || cost - next_cost <= 1e-5 * cost;
                 pose = next;
                 cost = next_cost;
                 damping = (damping * 0.1).max(1e-7);
