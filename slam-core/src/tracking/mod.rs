@@ -3,3 +3,4 @@
 
 pub mod cull;
 pub mod keyframe;
+pub mod tracker;

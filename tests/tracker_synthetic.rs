@@ -1,0 +1,67 @@
+//! The RGB-D tracker on a synthetic sequence with exact ground truth (the renderer's
+//! `room-static` preset at 320x240): every frame must keep a pose, and the trajectory must
+//! follow the ground truth closely. The tracker's world is its first camera; the estimate is
+//! mapped into the ground-truth frame by the first ground-truth pose (no fitting).
+
+use std::time::Instant;
+
+use slam::platform::image::to_gray;
+use slam::platform::synth::scene::Scene;
+use slam::platform::synth::{Scratch, Synthesizer};
+use slam::slam_core::geometry::camera::PinholeCamera;
+use slam::slam_core::image::{DepthView, ImageView};
+use slam::slam_core::tracking::tracker::{
+    tracker_storage_bytes, Clock, Tracker, TrackerConfig, TrackingState,
+};
+
+struct HostClock(Instant);
+
+impl Clock for HostClock {
+    fn now_ns(&mut self) -> u64 {
+        self.0.elapsed().as_nanos() as u64
+    }
+}
+
+#[test]
+fn room_static_is_tracked_without_loss() {
+    let (w, h, frames) = (320usize, 240usize, 90usize);
+    let scene = Scene::preset("room-static").expect("preset");
+    let synth = Synthesizer::new(scene, Some(w as u32), Some(h as u32), 1, None).expect("scene");
+    let c = &synth.camera;
+    let camera = PinholeCamera::new(c.fx as f32, c.fy as f32, c.cx as f32, c.cy as f32);
+    let factor = c.depth_factor.round() as u16;
+    let cfg = TrackerConfig::default();
+    let mut storage = vec![0u8; tracker_storage_bytes(w, h, &cfg.pyramid)];
+    let mut tracker: Box<Tracker<'_, 500, 4, 4096>> =
+        Box::new(Tracker::new(w, h, camera, cfg, &mut storage).expect("tracker"));
+    let mut scratch = Scratch::default();
+    let mut clock = HostClock(Instant::now());
+    let gt0 = synth.pose(0);
+    let mut sq = 0.0;
+    let mut worst: f64 = 0.0;
+    let mut keyframes = 0;
+    for i in 0..frames {
+        let f = synth.frame(i, &mut scratch);
+        let gray = to_gray(&f.rgb, 3);
+        let img = ImageView::packed(&gray, w, h).unwrap();
+        let depth = DepthView::new(&f.depth, w, h, w, factor, None).unwrap();
+        let out = tracker.process(&img, Some(&depth), &mut clock).unwrap();
+        assert!(
+            matches!(out.state, TrackingState::Tracking),
+            "frame {i}: state {:?}, counts {:?}",
+            out.state,
+            out.counts
+        );
+        keyframes += usize::from(out.keyframe);
+        let pose = out.world_from_camera.expect("a tracked frame has a pose");
+        let t = pose.translation;
+        let est = gt0.transform_point(&nalgebra::Point3::new(t.x as f64, t.y as f64, t.z as f64));
+        let gt = synth.pose(i).translation.vector;
+        let e = (est.coords - gt).norm();
+        sq += e * e;
+        worst = worst.max(e);
+    }
+    let rmse = (sq / frames as f64).sqrt();
+    println!("room-static 320x240, {frames} frames: ATE RMSE {:.4} m, max {:.4} m, {keyframes} keyframes", rmse, worst);
+    assert!(rmse < 0.03, "ATE RMSE {rmse} m");
+}
