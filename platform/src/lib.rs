@@ -20,6 +20,7 @@ pub mod error;
 pub mod eval;
 pub mod export;
 pub mod image;
+pub mod run;
 pub mod synth;
 pub mod trajectory;
 

@@ -1,4 +1,4 @@
-//! The `slam` command: `slam eval GT EST` and `slam info DIR`.
+//! The `slam` command: `slam run`, `slam eval GT EST`, `slam info DIR` and `slam synth`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -32,6 +32,24 @@ enum Command {
     Info(InfoArgs),
     /// Render a synthetic RGB-D sequence with exact ground truth into a TUM folder.
     Synth(platform::synth::cli::SynthArgs),
+    /// Track an RGB-D dataset (or, with no dataset, a built-in synthetic room): trajectory,
+    /// keyframes, per-frame statistics, and ATE/RPE when there is ground truth.
+    Run(RunArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct RunArgs {
+    #[command(flatten)]
+    dataset: DatasetArgs,
+    /// Output folder for trajectory.txt, keyframes.txt and stats.csv.
+    #[arg(long, value_name = "DIR", default_value = "slam-run-out")]
+    out: PathBuf,
+    /// Process at most this many frames.
+    #[arg(long, value_name = "N")]
+    frames: Option<usize>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -186,12 +204,117 @@ fn info(args: &InfoArgs) -> Result<()> {
     }
 }
 
+/// Renders the built-in synthetic room (preset room-static, 300 frames at 640x480, seed 1)
+/// into a temporary folder and returns it.
+fn builtin_sequence() -> Result<PathBuf> {
+    use platform::synth::scene::Scene;
+    use platform::synth::{write_sequence, SynthOptions, Synthesizer};
+    let dir = std::env::temp_dir().join(format!("slam-run-room-static-{}", std::process::id()));
+    eprintln!(
+        "no dataset given: rendering the built-in room-static sequence (300 frames, 640x480) into {}",
+        dir.display()
+    );
+    let synth = Synthesizer::new(Scene::preset("room-static")?, Some(640), Some(480), 1, None)?;
+    let options = SynthOptions {
+        frames: 300,
+        out: dir.clone(),
+        threads: 2,
+        preview: None,
+    };
+    write_sequence(&synth, &options, &mut |_| {})?;
+    Ok(dir)
+}
+
+fn run(args: &RunArgs) -> Result<()> {
+    use std::io::IsTerminal;
+    let given =
+        args.dataset.dir.is_some() || args.dataset.dataset.is_some() || args.dataset.tum.is_some();
+    let (dataset, temp) = if given {
+        (args.dataset.open()?, None)
+    } else {
+        let dir = builtin_sequence()?;
+        let mut a = DatasetArgs {
+            dir: Some(dir.clone()),
+            dataset: None,
+            tum: None,
+            camera: args.dataset.camera.clone(),
+        };
+        a.dir = Some(dir.clone());
+        (a.open()?, Some(dir))
+    };
+    print_warnings(&dataset.warnings, 10);
+    let bar = indicatif::ProgressBar::with_draw_target(
+        Some(dataset.len() as u64),
+        if std::io::stderr().is_terminal() {
+            indicatif::ProgressDrawTarget::stderr()
+        } else {
+            indicatif::ProgressDrawTarget::hidden()
+        },
+    );
+    let summary = platform::run::run_dataset(&dataset, args.frames, &mut |i, _| {
+        bar.set_position(i as u64)
+    })?;
+    bar.finish_and_clear();
+    for w in &summary.warnings {
+        eprintln!("warning: {w}");
+    }
+    let files = platform::run::write_outputs(&summary, &args.out)?;
+    if let Some(dir) = temp {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+    let (median, p99) = summary.time_percentiles_ms();
+    let n = summary.frames.len();
+    let tracked = summary.trajectory.len();
+    if args.json {
+        let mut j = serde_json::json!({
+            "dataset": dataset.root.display().to_string(),
+            "frames": n,
+            "with_pose": tracked,
+            "lost": summary.lost(),
+            "keyframes": summary.keyframes.len(),
+            "time_per_frame_ms": { "median": median, "p99": p99 },
+            "outputs": files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
+        });
+        if let Some(r) = &summary.report {
+            j["ate_m"] = serde_json::json!({ "rmse": r.ate.stats.rmse, "mean": r.ate.stats.mean, "median": r.ate.stats.median, "max": r.ate.stats.max, "pairs": r.ate.stats.count });
+            j["rpe"] = serde_json::json!({ "trans_rmse_m": r.rpe.trans.rmse, "rot_rmse_deg": r.rpe.rot.rmse.to_degrees() });
+        }
+        emit(&format!("{j:#}\n"))
+    } else {
+        let mut s = format!(
+            "dataset           {}\nframes            {n} ({tracked} with a pose, {} lost)\nkeyframes         {}\ntime per frame    median {median:.2} ms, p99 {p99:.2} ms\n",
+            dataset.root.display(),
+            summary.lost(),
+            summary.keyframes.len()
+        );
+        match &summary.report {
+            Some(r) => {
+                s += &format!(
+                    "ATE (SE(3))       rmse {:.4} m, mean {:.4} m, max {:.4} m over {} pairs\nRPE (1 frame)     trans rmse {:.4} m, rot rmse {:.3} deg\n",
+                    r.ate.stats.rmse,
+                    r.ate.stats.mean,
+                    r.ate.stats.max,
+                    r.ate.stats.count,
+                    r.rpe.trans.rmse,
+                    r.rpe.rot.rmse.to_degrees()
+                );
+            }
+            None => s += "ATE               no ground truth\n",
+        }
+        for f in &files {
+            s += &format!("wrote             {}\n", f.display());
+        }
+        emit(&s)
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Eval(a) => eval(a),
         Command::Info(a) => info(a),
         Command::Synth(a) => platform::synth::cli::run(a),
+        Command::Run(a) => run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

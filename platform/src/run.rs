@@ -1,0 +1,256 @@
+//! `slam run`: the RGB-D tracker of `slam-core` over a dataset, with its outputs.
+//!
+//! Frames are decoded one at a time (the dataset's lazy frame list), converted for the core
+//! (gray `u8`; depth in metres back to 16-bit millimetres, `units_per_metre = 1000`), and fed
+//! to [`slam_core::tracking::tracker::Tracker`] with a clock on `std::time::Instant`. The run
+//! writes, in the output folder:
+//!
+//! - `trajectory.txt`: TUM format, world from camera, one row per frame that has a pose (lost
+//!   and initialising frames have none and are not written);
+//! - `keyframes.txt`: the keyframes, same format;
+//! - `stats.csv`: per frame, the state, the counts after each stage and the time of each stage.
+//!
+//! The tracker's world is its first camera. When the dataset has ground truth, the estimate is
+//! evaluated against it (ATE after SE(3) alignment, RPE over 1 frame) as `slam eval` does.
+//! Lens distortion is not modelled by the tracker yet: datasets with distortion are run as if
+//! they had none, and a warning says so.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use slam_core::geometry::camera::PinholeCamera;
+use slam_core::image::{DepthView, ImageView};
+use slam_core::tracking::tracker::{
+    tracker_storage_bytes, Clock, FrameOutput, Tracker, TrackerConfig, TrackingState,
+};
+
+use crate::dataset::Dataset;
+use crate::error::{Error, Result};
+use crate::eval::{evaluate, EvalOptions, EvalReport};
+use crate::trajectory::{StampedPose, Trajectory};
+
+/// Points per keyframe of the host tracker.
+pub const HOST_MAX_POINTS: usize = 1000;
+/// Keyframes kept for relocalisation on the host.
+pub const HOST_KEYFRAMES: usize = 8;
+/// Extractor candidate capacity on the host.
+pub const HOST_CANDIDATES: usize = 4096;
+
+/// The host tracker type.
+pub type HostTracker<'s> = Tracker<'s, HOST_MAX_POINTS, HOST_KEYFRAMES, HOST_CANDIDATES>;
+
+struct HostClock(Instant);
+
+impl Clock for HostClock {
+    fn now_ns(&mut self) -> u64 {
+        u64::try_from(self.0.elapsed().as_nanos()).unwrap_or(u64::MAX)
+    }
+}
+
+/// One frame's record.
+#[derive(Debug, Clone)]
+pub struct FrameRecord {
+    /// Frame index in the dataset.
+    pub index: usize,
+    /// Timestamp, seconds.
+    pub stamp: f64,
+    /// What the tracker said.
+    pub output: FrameOutput,
+    /// Wall time of the whole `process` call, seconds.
+    pub seconds: f64,
+}
+
+/// The result of a run.
+#[derive(Debug)]
+pub struct RunSummary {
+    /// Every frame.
+    pub frames: Vec<FrameRecord>,
+    /// The estimated trajectory (frames with a pose).
+    pub trajectory: Trajectory,
+    /// The keyframes.
+    pub keyframes: Trajectory,
+    /// Evaluation against the dataset's ground truth, when it has one.
+    pub report: Option<EvalReport>,
+    /// Warnings for people (distortion ignored, ...).
+    pub warnings: Vec<String>,
+}
+
+impl RunSummary {
+    /// Frames that ended lost.
+    pub fn lost(&self) -> usize {
+        self.frames
+            .iter()
+            .filter(|f| f.output.state == TrackingState::Lost)
+            .count()
+    }
+
+    /// Median and 99th percentile of the per-frame time, milliseconds.
+    pub fn time_percentiles_ms(&self) -> (f64, f64) {
+        let mut t: Vec<f64> = self.frames.iter().map(|f| f.seconds * 1e3).collect();
+        if t.is_empty() {
+            return (0.0, 0.0);
+        }
+        t.sort_by(f64::total_cmp);
+        let at = |q: f64| t[((t.len() - 1) as f64 * q).round() as usize];
+        (at(0.5), at(0.99))
+    }
+}
+
+fn to_isometry(p: &slam_core::geometry::se3::Pose) -> Isometry3<f64> {
+    let q = UnitQuaternion::from_rotation_matrix(&p.rotation);
+    let q = UnitQuaternion::from_quaternion(Quaternion::new(
+        f64::from(q.w),
+        f64::from(q.i),
+        f64::from(q.j),
+        f64::from(q.k),
+    ));
+    let t = p.translation;
+    Isometry3::from_parts(
+        Translation3::new(f64::from(t.x), f64::from(t.y), f64::from(t.z)),
+        q,
+    )
+}
+
+/// Runs the tracker over `dataset` (at most `max_frames` frames), calling `progress` after
+/// each frame.
+pub fn run_dataset(
+    dataset: &Dataset,
+    max_frames: Option<usize>,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<RunSummary> {
+    let cam = &dataset.camera;
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    let mut warnings = Vec::new();
+    if cam.distortion.iter().any(|&d| d != 0.0) {
+        warnings.push(format!(
+            "{}: the camera has lens distortion {:?}, which the tracker does not model yet; \
+             poses will be less accurate",
+            dataset.root.display(),
+            cam.distortion
+        ));
+    }
+    let camera = PinholeCamera::new(cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
+    let cfg = TrackerConfig::default();
+    let mut storage = vec![0u8; tracker_storage_bytes(w, h, &cfg.pyramid)];
+    let mut tracker: Box<HostTracker<'_>> = Box::new(
+        Tracker::new(w, h, camera, cfg, &mut storage)
+            .map_err(|e| Error::data(format!("{}: {e}", dataset.root.display())))?,
+    );
+    let mut clock = HostClock(Instant::now());
+    let n = max_frames.unwrap_or(usize::MAX).min(dataset.len());
+    let mut frames = Vec::with_capacity(n);
+    let mut poses = Vec::new();
+    let mut kfs = Vec::new();
+    let mut depth_mm: Vec<u16> = Vec::new();
+    for i in 0..n {
+        let f = dataset.load_frame(i, true)?;
+        let (fw, fh) = (f.gray.width as usize, f.gray.height as usize);
+        let where_ = || format!("{} frame {i} (t = {:.6})", dataset.root.display(), f.stamp);
+        if (fw, fh) != (w, h) {
+            return Err(Error::data(format!(
+                "{}: image is {fw}x{fh}, expected {w}x{h} as the camera says",
+                where_()
+            )));
+        }
+        let img = ImageView::packed(&f.gray.data, w, h)
+            .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
+        let depth = match &f.depth {
+            Some(d) if (d.width as usize, d.height as usize) == (w, h) => {
+                depth_mm.clear();
+                depth_mm.extend(d.data.iter().map(|&m| {
+                    let mm = (f64::from(m) * 1000.0).round();
+                    if mm > 0.0 && mm < 65535.0 {
+                        mm as u16
+                    } else {
+                        0
+                    }
+                }));
+                Some(
+                    DepthView::new(&depth_mm, w, h, w, 1000, None)
+                        .map_err(|e| Error::data(format!("{}: {e}", where_())))?,
+                )
+            }
+            _ => None,
+        };
+        let t0 = Instant::now();
+        let out = tracker
+            .process(&img, depth.as_ref(), &mut clock)
+            .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
+        let seconds = t0.elapsed().as_secs_f64();
+        if let Some(p) = &out.world_from_camera {
+            let iso = to_isometry(p);
+            poses.push(StampedPose {
+                stamp: f.stamp,
+                pose: iso,
+            });
+            if out.keyframe {
+                kfs.push(StampedPose {
+                    stamp: f.stamp,
+                    pose: iso,
+                });
+            }
+        }
+        frames.push(FrameRecord {
+            index: i,
+            stamp: f.stamp,
+            output: out,
+            seconds,
+        });
+        progress(i + 1, n);
+    }
+    let trajectory = Trajectory::from_poses(poses);
+    let keyframes = Trajectory::from_poses(kfs);
+    let report = if dataset.ground_truth.is_empty() || trajectory.len() < 2 {
+        None
+    } else {
+        evaluate(&dataset.ground_truth, &trajectory, &EvalOptions::default()).ok()
+    };
+    Ok(RunSummary {
+        frames,
+        trajectory,
+        keyframes,
+        report,
+        warnings,
+    })
+}
+
+/// Writes `trajectory.txt`, `keyframes.txt` and `stats.csv` into `out`.
+pub fn write_outputs(summary: &RunSummary, out: &Path) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let traj = out.join("trajectory.txt");
+    summary.trajectory.write_tum(&traj)?;
+    let kf = out.join("keyframes.txt");
+    summary.keyframes.write_tum(&kf)?;
+    let mut csv = String::from(
+        "frame,stamp,state,keyframe,detected,to_track,tracked,after_orientation,after_homography,pnp_inliers,pyramid_ms,flow_ms,cull_ms,pnp_ms,keyframe_ms,total_ms\n",
+    );
+    for f in &summary.frames {
+        let (c, t) = (&f.output.counts, &f.output.times);
+        let ms = |ns: u64| ns as f64 * 1e-6;
+        let _ = writeln!(
+            csv,
+            "{},{:.6},{:?},{},{},{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
+            f.index,
+            f.stamp,
+            f.output.state,
+            u8::from(f.output.keyframe),
+            c.detected,
+            c.to_track,
+            c.tracked,
+            c.after_orientation,
+            c.after_homography,
+            c.pnp_inliers,
+            ms(t.pyramid_ns),
+            ms(t.flow_ns),
+            ms(t.cull_ns),
+            ms(t.pnp_ns),
+            ms(t.keyframe_ns),
+            f.seconds * 1e3
+        );
+    }
+    let stats = out.join("stats.csv");
+    std::fs::write(&stats, csv).map_err(|e| Error::io(&stats, e))?;
+    Ok(vec![traj, kf, stats])
+}
