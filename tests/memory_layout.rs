@@ -95,3 +95,43 @@ fn memory_layout_md_matches_the_code() {
     }
     println!("total: {} / {}", fmt(total.0), fmt(total.1));
 }
+
+/// The tracker's own state (keyframes, working buffers, extractor) and its caller storage.
+#[test]
+fn memory_layout_md_states_the_tracker_sizes() {
+    use slam::slam_core::tracking::tracker::{tracker_storage_bytes, MapPoint, Tracker};
+    assert_eq!(
+        size_of::<MapPoint>(),
+        56,
+        "MapPoint size changed: update memory-layout.md"
+    );
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/memory-layout.md");
+    let doc = std::fs::read_to_string(path).expect("memory-layout.md at the top level");
+    let p = PyramidConfig::default();
+    let rows = [
+        (
+            "tracker storage",
+            tracker_storage_bytes(320, 240, &p),
+            tracker_storage_bytes(640, 480, &p),
+        ),
+        (
+            "tracker state",
+            size_of::<Tracker<'static, 200, 2, 1024>>(),
+            size_of::<Tracker<'static, 500, 4, 4096>>(),
+        ),
+    ];
+    for (name, a, b) in rows {
+        println!("{name}: {} / {}", fmt(a), fmt(b));
+        let line = doc
+            .lines()
+            .find(|l| l.starts_with(&format!("| {name} |")))
+            .unwrap_or_else(|| panic!("{path}: no table row starting with `| {name} |`"));
+        for v in [a, b] {
+            assert!(
+                line.contains(&format!("| {} |", fmt(v))),
+                "{path}: row `{name}` should state {} bytes: {line}",
+                fmt(v)
+            );
+        }
+    }
+}
