@@ -1,6 +1,7 @@
 //! Geometry: image points, small linear algebra and robust estimators.
 
 pub mod camera;
+pub mod fundamental;
 pub mod homography;
 pub mod linalg;
 pub mod p3p;

@@ -15,8 +15,8 @@
 //!   keyframe's active points from the previous frame to this one, each starting where the
 //!   constant-velocity prediction projects its 3-D point; (2) orientation culling drops points
 //!   whose intensity-centroid angle left the neighbouring bins of the keyframe's angle;
-//!   (3) the optional homography gate drops points that disagree with a RANSAC homography
-//!   between their keyframe positions and their positions now; (4) PnP with RANSAC against the
+//!   (3) the optional geometric gate drops points that disagree with a RANSAC homography (or
+//!   fundamental matrix) between their keyframe positions and their positions now; (4) PnP with RANSAC against the
 //!   keyframe's 3-D points, seeded by the prediction, gives the pose. Too few inliers make the
 //!   state Lost and the frame gets no pose. (5) A new keyframe is made when
 //!   `d = a |t| + b |theta|` since the keyframe passes its threshold or fewer than 75% of the
@@ -42,6 +42,7 @@ use crate::features::orientation::intensity_centroid_angle;
 use crate::features::{Extractor, Keypoint, KeypointBuffer};
 use crate::flow::{track_points, TrackStatus, TrackedPoint};
 use crate::geometry::camera::PinholeCamera;
+use crate::geometry::fundamental::ransac_fundamental;
 use crate::geometry::pnp::{solve_pnp_ransac, PnpConfig};
 use crate::geometry::se3::Pose;
 use crate::geometry::{ransac_homography, Point2, RansacConfig};
@@ -82,14 +83,17 @@ pub enum TrackingState {
     Relocalised,
 }
 
-/// The optional geometric gate between flow and PnP.
+/// The optional geometric gate between flow and PnP, fitted between the points' keyframe
+/// positions and their positions now.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub enum HomographyGate {
+pub enum GeometricGate {
     /// No gate.
     Off,
-    /// RANSAC homography between keyframe and current positions with these parameters.
-    Ransac(RansacConfig),
+    /// RANSAC homography (transfer error threshold).
+    Homography(RansacConfig),
+    /// RANSAC fundamental matrix (Sampson distance threshold).
+    Fundamental(RansacConfig),
 }
 
 /// Every parameter of the tracker, each with its default.
@@ -103,9 +107,10 @@ pub struct TrackerConfig {
     pub lk: LkConfig,
     /// Orientation culling: largest bin distance (default 2, about 60 degrees).
     pub max_orientation_bins: u8,
-    /// Homography gate (default RANSAC with an 8 px threshold: loose, since a homography fits
-    /// a 3-D scene under translation only approximately).
-    pub homography: HomographyGate,
+    /// Geometric gate (default: RANSAC homography with an 8 px threshold, loose, since a
+    /// homography fits a 3-D scene under translation only approximately; measured against no
+    /// gate and the fundamental matrix in the closing note of issue 4's first session).
+    pub gate: GeometricGate,
     /// PnP RANSAC and refinement (default [`PnpConfig::default`]).
     pub pnp: PnpConfig,
     /// Fewest PnP inliers to keep tracking. Default 15.
@@ -127,7 +132,7 @@ impl Default for TrackerConfig {
             extractor: ExtractorConfig::default(),
             lk: LkConfig::default(),
             max_orientation_bins: DEFAULT_MAX_BIN_DISTANCE,
-            homography: HomographyGate::Ransac(RansacConfig {
+            gate: GeometricGate::Homography(RansacConfig {
                 threshold_px: 8.0,
                 ..RansacConfig::default()
             }),
@@ -179,7 +184,7 @@ pub struct StageCounts {
     pub tracked: usize,
     /// Points left after orientation culling.
     pub after_orientation: usize,
-    /// Points left after the homography gate.
+    /// Points left after the geometric gate (homography or fundamental matrix).
     pub after_homography: usize,
     /// PnP inliers.
     pub pnp_inliers: usize,
@@ -193,7 +198,7 @@ pub struct StageTimes {
     pub pyramid_ns: u64,
     /// Optical flow.
     pub flow_ns: u64,
-    /// Orientation culling and homography gate.
+    /// Orientation culling and the geometric gate.
     pub cull_ns: u64,
     /// PnP.
     pub pnp_ns: u64,
@@ -596,13 +601,20 @@ impl<'s, const N: usize, const K: usize, const C: usize> Tracker<'s, N, K, C> {
         for _ in 0..self.ids.len() {
             let _ = self.mask.push(true);
         }
-        if let HomographyGate::Ransac(h) = self.cfg.homography {
-            if let Ok(Some(_)) =
-                ransac_homography(&self.kf_pixels, &self.cur_pixels, &h, &mut self.mask)
-            {
-            } else {
-                self.mask.iter_mut().for_each(|m| *m = true);
-            }
+        let fitted = match self.cfg.gate {
+            GeometricGate::Off => true,
+            GeometricGate::Homography(h) => matches!(
+                ransac_homography(&self.kf_pixels, &self.cur_pixels, &h, &mut self.mask),
+                Ok(Some(_))
+            ),
+            GeometricGate::Fundamental(f) => matches!(
+                ransac_fundamental(&self.kf_pixels, &self.cur_pixels, &f, &mut self.mask),
+                Ok(Some(_))
+            ),
+        };
+        if !fitted {
+            // No model (too few points or degenerate motion): the gate lets everything pass.
+            self.mask.iter_mut().for_each(|m| *m = true);
         }
         self.world.clear();
         self.pixels.clear();

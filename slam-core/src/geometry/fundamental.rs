@@ -1,0 +1,234 @@
+//! The fundamental matrix: the normalised 8-point algorithm (Hartley) and RANSAC over
+//! 8-point samples, an alternative to the homography gate that fits a general 3-D scene
+//! (any static point satisfies `x'^T F x = 0`), at the price of only constraining a point to
+//! its epipolar line.
+//!
+//! The fit normalises both point sets (centroid at the origin, mean distance `sqrt(2)`),
+//! solves `A f = 0` in the least-squares sense as the eigenvector of `A^T A` with the smallest
+//! eigenvalue (nalgebra's symmetric eigen-decomposition), forces rank 2 by zeroing the
+//! smallest singular value, and undoes the normalisation. Points are scored by the Sampson
+//! distance (the first-order geometric distance to the epipolar geometry, in pixels).
+//! Sampling uses the seeded xorshift generator, so results are reproducible.
+// Index loops over small fixed-size matrices read like the formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
+use nalgebra::{Matrix3, SMatrix, SymmetricEigen, Vector3};
+
+use crate::geometry::RansacConfig;
+use crate::image::test_pattern::XorShift32;
+use crate::Error;
+
+/// A fundamental matrix, `x'^T F x = 0` for `x` in the first image and `x'` in the second.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fundamental(pub Matrix3<f32>);
+
+impl Fundamental {
+    /// Sampson distance of the correspondence `a -> b`, in pixels (`None` when undefined).
+    pub fn sampson(&self, a: (f32, f32), b: (f32, f32)) -> Option<f32> {
+        let x = Vector3::new(a.0, a.1, 1.0);
+        let y = Vector3::new(b.0, b.1, 1.0);
+        let fx = self.0 * x;
+        let fty = self.0.transpose() * y;
+        let e = y.dot(&fx);
+        let d = fx.x * fx.x + fx.y * fx.y + fty.x * fty.x + fty.y * fty.y;
+        (d > 1e-20 && d.is_finite()).then(|| micromath::F32Ext::sqrt(e * e / d))
+    }
+}
+
+fn normaliser(pts: impl Iterator<Item = (f32, f32)> + Clone) -> Option<Matrix3<f32>> {
+    let (mut sx, mut sy, mut n) = (0f32, 0f32, 0f32);
+    for (x, y) in pts.clone() {
+        sx += x;
+        sy += y;
+        n += 1.0;
+    }
+    if n < 1.0 {
+        return None;
+    }
+    let (cx, cy) = (sx / n, sy / n);
+    let mut d = 0f32;
+    for (x, y) in pts {
+        d += micromath::F32Ext::sqrt((x - cx) * (x - cx) + (y - cy) * (y - cy));
+    }
+    let mean = d / n;
+    if mean <= 1e-9 {
+        return None;
+    }
+    let s = core::f32::consts::SQRT_2 / mean;
+    Some(Matrix3::new(
+        s,
+        0.0,
+        -s * cx,
+        0.0,
+        s,
+        -s * cy,
+        0.0,
+        0.0,
+        1.0,
+    ))
+}
+
+/// Least-squares fundamental matrix from the correspondences `src[i] -> dst[i]` selected by
+/// `use_point` (at least 8), normalised 8-point algorithm with rank 2 enforced.
+pub fn fit_eight_point(
+    src: &[(f32, f32)],
+    dst: &[(f32, f32)],
+    use_point: impl Fn(usize) -> bool,
+) -> Option<Fundamental> {
+    let pairs = || {
+        src.iter()
+            .zip(dst)
+            .enumerate()
+            .filter(|(i, _)| use_point(*i))
+            .map(|(_, (a, b))| (*a, *b))
+    };
+    let t1 = normaliser(pairs().map(|(a, _)| a))?;
+    let t2 = normaliser(pairs().map(|(_, b)| b))?;
+    // Accumulate A^T A in f64: the entries are products of four coordinates.
+    let mut ata = SMatrix::<f64, 9, 9>::zeros();
+    let mut count = 0;
+    for (a, b) in pairs() {
+        let p = t1 * Vector3::new(a.0, a.1, 1.0);
+        let q = t2 * Vector3::new(b.0, b.1, 1.0);
+        let (x, y, u, v) = (
+            f64::from(p.x),
+            f64::from(p.y),
+            f64::from(q.x),
+            f64::from(q.y),
+        );
+        let row = [u * x, u * y, u, v * x, v * y, v, x, y, 1.0];
+        for i in 0..9 {
+            for j in 0..9 {
+                ata[(i, j)] += row[i] * row[j];
+            }
+        }
+        count += 1;
+    }
+    if count < 8 {
+        return None;
+    }
+    let eig = SymmetricEigen::new(ata);
+    let (mut k, mut best) = (0, f64::INFINITY);
+    for (i, &l) in eig.eigenvalues.iter().enumerate() {
+        if l < best {
+            best = l;
+            k = i;
+        }
+    }
+    let f = eig.eigenvectors.column(k);
+    let fm = Matrix3::new(
+        f[0] as f32,
+        f[1] as f32,
+        f[2] as f32,
+        f[3] as f32,
+        f[4] as f32,
+        f[5] as f32,
+        f[6] as f32,
+        f[7] as f32,
+        f[8] as f32,
+    );
+    // Rank 2: zero the smallest singular value.
+    let svd = fm.svd(true, true);
+    let (u, vt) = (svd.u?, svd.v_t?);
+    let mut s = svd.singular_values;
+    let mut smallest = 0;
+    for i in 1..3 {
+        if s[i] < s[smallest] {
+            smallest = i;
+        }
+    }
+    s[smallest] = 0.0;
+    let f2 = u * Matrix3::from_diagonal(&s) * vt;
+    let full = t2.transpose() * f2 * t1;
+    let norm = full.norm();
+    (norm > 1e-20 && norm.is_finite()).then(|| Fundamental(full / norm))
+}
+
+fn score(
+    f: &Fundamental,
+    src: &[(f32, f32)],
+    dst: &[(f32, f32)],
+    t: f32,
+    mask: &mut [bool],
+) -> usize {
+    let mut n = 0;
+    for ((a, b), m) in src.iter().zip(dst).zip(mask.iter_mut()) {
+        *m = f.sampson(*a, *b).is_some_and(|d| d < t);
+        n += usize::from(*m);
+    }
+    n
+}
+
+/// RANSAC fundamental matrix from `src[i] -> dst[i]` with `cfg.threshold_px` on the Sampson
+/// distance. Returns the model refitted on the inliers and their number, marking them in
+/// `inliers`; `Ok(None)` with fewer than 8 points or no model. Fails when `dst` or `inliers`
+/// is shorter than `src`.
+pub fn ransac_fundamental(
+    src: &[(f32, f32)],
+    dst: &[(f32, f32)],
+    cfg: &RansacConfig,
+    inliers: &mut [bool],
+) -> Result<Option<(Fundamental, usize)>, Error> {
+    let n = src.len();
+    if dst.len() < n || inliers.len() < n {
+        return Err(Error::BadParameter(
+            "ransac_fundamental: dst or inliers shorter than src",
+        ));
+    }
+    let inliers = &mut inliers[..n];
+    inliers.fill(false);
+    if n < 8 {
+        return Ok(None);
+    }
+    let mut rng = XorShift32::new(cfg.seed);
+    let n32 = u32::try_from(n).unwrap_or(u32::MAX);
+    let mut best: Option<(Fundamental, usize)> = None;
+    let mut needed = cfg.max_iterations;
+    let mut it = 0;
+    while it < needed.min(cfg.max_iterations) {
+        it += 1;
+        let mut idx = [0usize; 8];
+        let mut k = 0;
+        let mut guard = 0;
+        while k < 8 && guard < 256 {
+            guard += 1;
+            let c = usize::try_from(rng.below(n32)).unwrap_or(0);
+            if !idx[..k].contains(&c) {
+                idx[k] = c;
+                k += 1;
+            }
+        }
+        if k < 8 {
+            continue;
+        }
+        let Some(f) = fit_eight_point(src, dst, |i| idx.contains(&i)) else {
+            continue;
+        };
+        let count = score(&f, src, dst, cfg.threshold_px, inliers);
+        if best.is_none_or(|(_, c)| count > c) {
+            best = Some((f, count));
+            let w = count as f32 / n as f32;
+            let w8 = (w * w) * (w * w) * (w * w) * (w * w);
+            if w8 >= 1.0 - 1e-6 {
+                needed = it;
+            } else {
+                let num = micromath::F32Ext::ln(1.0 - cfg.confidence.clamp(0.0, 0.999_999));
+                let den = micromath::F32Ext::ln(1.0 - w8);
+                if den < 0.0 {
+                    let est = num / den;
+                    if est.is_finite() && est < cfg.max_iterations as f32 {
+                        needed = (est as u32).max(1);
+                    }
+                }
+            }
+        }
+    }
+    let Some((f, _)) = best else {
+        return Ok(None);
+    };
+    score(&f, src, dst, cfg.threshold_px, inliers);
+    let refit =
+        fit_eight_point(src, dst, |i| inliers.get(i).copied().unwrap_or(false)).unwrap_or(f);
+    let count = score(&refit, src, dst, cfg.threshold_px, inliers);
+    Ok(Some((refit, count)))
+}
