@@ -14,6 +14,7 @@
 
 use nalgebra::{Matrix3, SMatrix, SymmetricEigen, Vector3};
 
+use crate::geometry::ransac::{needed_iterations, sample_distinct};
 use crate::geometry::RansacConfig;
 use crate::image::test_pattern::XorShift32;
 use crate::Error;
@@ -31,7 +32,7 @@ impl Fundamental {
         let fty = self.0.transpose() * y;
         let e = y.dot(&fx);
         let d = fx.x * fx.x + fx.y * fx.y + fty.x * fty.x + fty.y * fty.y;
-        (d > 1e-20 && d.is_finite()).then(|| micromath::F32Ext::sqrt(e * e / d))
+        (d > 1e-20 && d.is_finite()).then(|| nalgebra::ComplexField::sqrt(e * e / d))
     }
 }
 
@@ -48,7 +49,7 @@ fn normaliser(pts: impl Iterator<Item = (f32, f32)> + Clone) -> Option<Matrix3<f
     let (cx, cy) = (sx / n, sy / n);
     let mut d = 0f32;
     for (x, y) in pts {
-        d += micromath::F32Ext::sqrt((x - cx) * (x - cx) + (y - cy) * (y - cy));
+        d += nalgebra::ComplexField::sqrt((x - cx) * (x - cx) + (y - cy) * (y - cy));
     }
     let mean = d / n;
     if mean <= 1e-9 {
@@ -181,46 +182,26 @@ pub fn ransac_fundamental(
         return Ok(None);
     }
     let mut rng = XorShift32::new(cfg.seed);
-    let n32 = u32::try_from(n).unwrap_or(u32::MAX);
     let mut best: Option<(Fundamental, usize)> = None;
     let mut needed = cfg.max_iterations;
     let mut it = 0;
     while it < needed.min(cfg.max_iterations) {
         it += 1;
-        let mut idx = [0usize; 8];
-        let mut k = 0;
-        let mut guard = 0;
-        while k < 8 && guard < 256 {
-            guard += 1;
-            let c = usize::try_from(rng.below(n32)).unwrap_or(0);
-            if !idx[..k].contains(&c) {
-                idx[k] = c;
-                k += 1;
-            }
-        }
-        if k < 8 {
+        let Some(idx) = sample_distinct::<8>(&mut rng, n) else {
             continue;
-        }
+        };
         let Some(f) = fit_eight_point(src, dst, |i| idx.contains(&i)) else {
             continue;
         };
         let count = score(&f, src, dst, cfg.threshold_px, inliers);
         if best.is_none_or(|(_, c)| count > c) {
             best = Some((f, count));
-            let w = count as f32 / n as f32;
-            let w8 = (w * w) * (w * w) * (w * w) * (w * w);
-            if w8 >= 1.0 - 1e-6 {
-                needed = it;
-            } else {
-                let num = micromath::F32Ext::ln(1.0 - cfg.confidence.clamp(0.0, 0.999_999));
-                let den = micromath::F32Ext::ln(1.0 - w8);
-                if den < 0.0 {
-                    let est = num / den;
-                    if est.is_finite() && est < cfg.max_iterations as f32 {
-                        needed = (est as u32).max(1);
-                    }
-                }
-            }
+            needed = needed_iterations(
+                count as f32 / n as f32,
+                8,
+                cfg.confidence,
+                cfg.max_iterations,
+            );
         }
     }
     let Some((f, _)) = best else {

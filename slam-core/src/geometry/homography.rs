@@ -16,6 +16,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::geometry::linalg::solve;
+use crate::geometry::ransac::{needed_iterations, sample_distinct};
 use crate::image::test_pattern::XorShift32;
 use crate::Error;
 
@@ -84,7 +85,7 @@ fn normaliser(pts: impl Iterator<Item = (f32, f32)> + Clone) -> Option<(f32, f32
     let (cx, cy) = (sx / n, sy / n);
     let mut d = 0f32;
     for (x, y) in pts {
-        d += micromath::F32Ext::sqrt((x - cx) * (x - cx) + (y - cy) * (y - cy));
+        d += nalgebra::ComplexField::sqrt((x - cx) * (x - cx) + (y - cy) * (y - cy));
     }
     let mean = d / n;
     (mean > 1e-9).then(|| (core::f32::consts::SQRT_2 / mean, cx, cy))
@@ -205,27 +206,15 @@ pub fn ransac_homography(
     }
     let t2 = cfg.threshold_px * cfg.threshold_px;
     let mut rng = XorShift32::new(cfg.seed);
-    let n32 = u32::try_from(n).unwrap_or(u32::MAX);
     let mut best: Option<(Homography, usize)> = None;
     let mut needed = cfg.max_iterations;
     let mut it = 0;
     let mut scratch_best = 0usize;
     while it < needed.min(cfg.max_iterations) {
         it += 1;
-        let mut idx = [0usize; 4];
-        let mut k = 0;
-        let mut guard = 0;
-        while k < 4 && guard < 64 {
-            guard += 1;
-            let c = rng.below(n32) as usize;
-            if !idx[..k].contains(&c) {
-                idx[k] = c;
-                k += 1;
-            }
-        }
-        if k < 4 {
+        let Some(idx) = sample_distinct::<4>(&mut rng, n) else {
             continue;
-        }
+        };
         let p = |i: usize| src.get(idx[i]).copied().unwrap_or((0.0, 0.0));
         let q = |i: usize| dst.get(idx[i]).copied().unwrap_or((0.0, 0.0));
         let degenerate = (0..4).any(|skip| {
@@ -248,23 +237,12 @@ pub fn ransac_homography(
         if count > scratch_best {
             scratch_best = count;
             best = Some((h, count));
-            // Adaptive number of samples: log(1 - p) / log(1 - w^4).
-            let w = count as f32 / n as f32;
-            let w4 = w * w * w * w;
-            if w4 >= 1.0 - 1e-6 {
-                needed = it;
-            } else {
-                let denom = micromath::F32Ext::ln(1.0 - w4);
-                let num = micromath::F32Ext::ln(1.0 - cfg.confidence.clamp(0.0, 0.999_999));
-                if denom < 0.0 {
-                    let est = num / denom;
-                    needed = if est.is_finite() && est < cfg.max_iterations as f32 {
-                        (est as u32).max(1)
-                    } else {
-                        cfg.max_iterations
-                    };
-                }
-            }
+            needed = needed_iterations(
+                count as f32 / n as f32,
+                4,
+                cfg.confidence,
+                cfg.max_iterations,
+            );
         }
     }
     let Some((h, _)) = best else {

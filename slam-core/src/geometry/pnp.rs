@@ -39,6 +39,7 @@
 use crate::geometry::camera::PinholeCamera;
 use crate::geometry::linalg::solve;
 use crate::geometry::p3p::p3p;
+use crate::geometry::ransac::{needed_iterations, sample_distinct};
 use crate::geometry::se3::Pose;
 use crate::image::test_pattern::XorShift32;
 use crate::Error;
@@ -182,23 +183,6 @@ fn better(a: &Hypothesis, b: &Option<Hypothesis>) -> bool {
     match b {
         None => true,
         Some(b) => a.count > b.count || (a.count == b.count && a.cost < b.cost),
-    }
-}
-
-/// Samples needed for `confidence` at inlier ratio `w` with samples of 4, capped at `max`.
-fn needed_samples(w: f32, confidence: f32, max: u32) -> u32 {
-    let w4 = w * w * w * w;
-    if w4 >= 1.0 - 1e-6 {
-        return 1;
-    }
-    let denom = ComplexField::ln(1.0 - w4);
-    let num = ComplexField::ln(1.0 - confidence);
-    let est = num / denom;
-    if est.is_finite() && est >= 0.0 && est < max as f32 {
-        // In range by the test above, so the conversion cannot wrap.
-        (ComplexField::ceil(est) as u32).max(1)
-    } else {
-        max
     }
 }
 
@@ -376,13 +360,12 @@ pub fn solve_pnp_ransac(
     }
     let t2 = cfg.threshold_px * cfg.threshold_px;
     let max_samples = cfg.max_iterations;
-    let n32 = u32::try_from(n).unwrap_or(u32::MAX);
 
     let mut best: Option<Hypothesis> = None;
     let mut from_prior = false;
     let mut needed = max_samples;
     let update_needed =
-        |count: usize| needed_samples(count as f32 / n as f32, cfg.confidence, max_samples);
+        |count: usize| needed_iterations(count as f32 / n as f32, 4, cfg.confidence, max_samples);
 
     if let Some(prior) = prior.filter(Pose::is_finite) {
         let (count, cost) = score(&prior, world, pixels, camera, t2, inliers);
@@ -417,20 +400,9 @@ pub fn solve_pnp_ransac(
     let mut samples = 0u32;
     while samples < needed.min(max_samples) {
         samples += 1;
-        let mut idx = [0usize; 4];
-        let mut k = 0;
-        let mut guard = 0;
-        while k < 4 && guard < 64 {
-            guard += 1;
-            let c = usize::try_from(rng.below(n32)).unwrap_or(0);
-            if !idx[..k].contains(&c) {
-                idx[k] = c;
-                k += 1;
-            }
-        }
-        if k < 4 {
+        let Some(idx) = sample_distinct::<4>(&mut rng, n) else {
             continue;
-        }
+        };
         let (Some(w), Some(p)) = (gather::<4, 3>(world, &idx), gather::<4, 2>(pixels, &idx)) else {
             continue;
         };

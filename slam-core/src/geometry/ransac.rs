@@ -1,0 +1,78 @@
+//! Pieces shared by the RANSAC estimators (homography, fundamental matrix, PnP): drawing a
+//! sample of distinct indices from the seeded generator, and the adaptive number of samples.
+//!
+//! Logarithms and square roots in the geometry use nalgebra's `ComplexField` (libm on
+//! no_std targets), not micromath's fast approximations: micromath's `ln(0.9375)` is far
+//! enough off to stop RANSAC after 40 samples where 72 are needed.
+
+use crate::image::test_pattern::XorShift32;
+
+/// `K` distinct indices below `n`, drawn from `rng` (at most `16 K` draws); `None` when
+/// `n < K` or the draws keep repeating.
+pub fn sample_distinct<const K: usize>(rng: &mut XorShift32, n: usize) -> Option<[usize; K]> {
+    if n < K {
+        return None;
+    }
+    let n32 = u32::try_from(n).unwrap_or(u32::MAX);
+    let mut idx = [0usize; K];
+    let mut k = 0;
+    let mut draws = 0;
+    while k < K && draws < 16 * K {
+        draws += 1;
+        let c = usize::try_from(rng.below(n32)).unwrap_or(0);
+        if !idx[..k].contains(&c) {
+            idx[k] = c;
+            k += 1;
+        }
+    }
+    (k == K).then_some(idx)
+}
+
+/// Samples needed to draw one all-inlier sample of `sample_size` points with probability
+/// `confidence` when a fraction `inlier_ratio` of the points are inliers:
+/// `ceil(ln(1 - confidence) / ln(1 - w^s))`, at least 1 and at most `max`.
+pub fn needed_iterations(inlier_ratio: f32, sample_size: u32, confidence: f32, max: u32) -> u32 {
+    let mut ws = 1.0f32;
+    for _ in 0..sample_size {
+        ws *= inlier_ratio.clamp(0.0, 1.0);
+    }
+    if ws >= 1.0 - 1e-6 {
+        return 1;
+    }
+    let num = nalgebra::ComplexField::ln(1.0 - confidence.clamp(0.0, 0.999_999));
+    let den = nalgebra::ComplexField::ln(1.0 - ws);
+    let est = num / den;
+    if est.is_finite() && est >= 0.0 && est < max as f32 {
+        // In range by the test above, so the conversion cannot wrap.
+        (nalgebra::ComplexField::ceil(est) as u32).max(1)
+    } else {
+        max
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn iterations_follow_the_formula() {
+        // w = 0.5, s = 4, p = 0.99: ln(0.01) / ln(1 - 1/16) = 71.4 -> 72.
+        assert_eq!(needed_iterations(0.5, 4, 0.99, 1000), 72);
+        assert_eq!(needed_iterations(1.0, 4, 0.99, 1000), 1);
+        assert_eq!(needed_iterations(0.0, 4, 0.99, 200), 200);
+        assert_eq!(needed_iterations(0.1, 8, 0.99, 500), 500);
+    }
+
+    #[test]
+    fn samples_are_distinct_and_in_range() {
+        let mut rng = XorShift32::new(5);
+        for _ in 0..100 {
+            let s = sample_distinct::<4>(&mut rng, 10).unwrap();
+            for (i, a) in s.iter().enumerate() {
+                assert!(*a < 10);
+                assert!(!s[..i].contains(a));
+            }
+        }
+        assert!(sample_distinct::<8>(&mut rng, 5).is_none());
+    }
+}
