@@ -14,9 +14,8 @@
 
 use nalgebra::{Matrix3, SMatrix, SymmetricEigen, Vector3};
 
-use crate::geometry::ransac::{needed_iterations, sample_distinct};
+use crate::geometry::ransac::{hartley_normaliser, ransac_loop};
 use crate::geometry::RansacConfig;
-use crate::image::test_pattern::XorShift32;
 use crate::Error;
 
 /// A fundamental matrix, `x'^T F x = 0` for `x` in the first image and `x'` in the second.
@@ -36,26 +35,9 @@ impl Fundamental {
     }
 }
 
+/// The normalising similarity of a point set as a matrix (see [`hartley_normaliser`]).
 fn normaliser(pts: impl Iterator<Item = (f32, f32)> + Clone) -> Option<Matrix3<f32>> {
-    let (mut sx, mut sy, mut n) = (0f32, 0f32, 0f32);
-    for (x, y) in pts.clone() {
-        sx += x;
-        sy += y;
-        n += 1.0;
-    }
-    if n < 1.0 {
-        return None;
-    }
-    let (cx, cy) = (sx / n, sy / n);
-    let mut d = 0f32;
-    for (x, y) in pts {
-        d += nalgebra::ComplexField::sqrt((x - cx) * (x - cx) + (y - cy) * (y - cy));
-    }
-    let mean = d / n;
-    if mean <= 1e-9 {
-        return None;
-    }
-    let s = core::f32::consts::SQRT_2 / mean;
+    let (s, cx, cy) = hartley_normaliser(pts)?;
     Some(Matrix3::new(
         s,
         0.0,
@@ -181,35 +163,13 @@ pub fn ransac_fundamental(
     if n < 8 {
         return Ok(None);
     }
-    let mut rng = XorShift32::new(cfg.seed);
-    let mut best: Option<(Fundamental, usize)> = None;
-    let mut needed = cfg.max_iterations;
-    let mut it = 0;
-    while it < needed.min(cfg.max_iterations) {
-        it += 1;
-        let Some(idx) = sample_distinct::<8>(&mut rng, n) else {
-            continue;
-        };
-        let Some(f) = fit_eight_point(src, dst, |i| idx.contains(&i)) else {
-            continue;
-        };
-        let count = score(&f, src, dst, cfg.threshold_px, inliers);
-        if best.is_none_or(|(_, c)| count > c) {
-            best = Some((f, count));
-            needed = needed_iterations(
-                count as f32 / n as f32,
-                8,
-                cfg.confidence,
-                cfg.max_iterations,
-            );
-        }
-    }
-    let Some((f, _)) = best else {
-        return Ok(None);
-    };
-    score(&f, src, dst, cfg.threshold_px, inliers);
-    let refit =
-        fit_eight_point(src, dst, |i| inliers.get(i).copied().unwrap_or(false)).unwrap_or(f);
-    let count = score(&refit, src, dst, cfg.threshold_px, inliers);
-    Ok(Some((refit, count)))
+    let t = cfg.threshold_px;
+    Ok(ransac_loop(
+        n,
+        cfg,
+        |idx: &[usize; 8]| fit_eight_point(src, dst, |i| idx.contains(&i)),
+        |f: &Fundamental, mask: &mut [bool]| score(f, src, dst, t, mask),
+        |mask: &[bool]| fit_eight_point(src, dst, |i| mask.get(i).copied().unwrap_or(false)),
+        inliers,
+    ))
 }

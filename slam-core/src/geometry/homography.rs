@@ -16,8 +16,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::geometry::linalg::solve;
-use crate::geometry::ransac::{needed_iterations, sample_distinct};
-use crate::image::test_pattern::XorShift32;
+use crate::geometry::ransac::{hartley_normaliser, ransac_loop};
 use crate::Error;
 
 /// A 3x3 homography, row-major, mapping `(x, y, 1)` to `(u, v, w)`.
@@ -69,28 +68,6 @@ impl Default for RansacConfig {
     }
 }
 
-/// Similarity that normalises a point set: centroid to the origin, mean distance `sqrt(2)`.
-/// Returns `(scale, cx, cy)`: `p' = scale * (p - c)`.
-fn normaliser(pts: impl Iterator<Item = (f32, f32)> + Clone) -> Option<(f32, f32, f32)> {
-    let mut n = 0f32;
-    let (mut sx, mut sy) = (0f32, 0f32);
-    for (x, y) in pts.clone() {
-        sx += x;
-        sy += y;
-        n += 1.0;
-    }
-    if n < 1.0 {
-        return None;
-    }
-    let (cx, cy) = (sx / n, sy / n);
-    let mut d = 0f32;
-    for (x, y) in pts {
-        d += nalgebra::ComplexField::sqrt((x - cx) * (x - cx) + (y - cy) * (y - cy));
-    }
-    let mean = d / n;
-    (mean > 1e-9).then(|| (core::f32::consts::SQRT_2 / mean, cx, cy))
-}
-
 /// Least-squares homography with `h33 = 1` from the correspondences `src[i] -> dst[i]` selected
 /// by `use_point` (at least 4), after Hartley normalisation.
 pub fn fit_dlt(
@@ -105,8 +82,8 @@ pub fn fit_dlt(
             .filter(|(i, _)| use_point(*i))
             .map(|(_, (a, b))| (*a, *b))
     };
-    let (s1, c1x, c1y) = normaliser(pairs().map(|(a, _)| a))?;
-    let (s2, c2x, c2y) = normaliser(pairs().map(|(_, b)| b))?;
+    let (s1, c1x, c1y) = hartley_normaliser(pairs().map(|(a, _)| a))?;
+    let (s2, c2x, c2y) = hartley_normaliser(pairs().map(|(_, b)| b))?;
     let mut ata = [[0f32; 8]; 8];
     let mut atb = [0f32; 8];
     let mut count = 0;
@@ -205,16 +182,7 @@ pub fn ransac_homography(
         return Ok(None);
     }
     let t2 = cfg.threshold_px * cfg.threshold_px;
-    let mut rng = XorShift32::new(cfg.seed);
-    let mut best: Option<(Homography, usize)> = None;
-    let mut needed = cfg.max_iterations;
-    let mut it = 0;
-    let mut scratch_best = 0usize;
-    while it < needed.min(cfg.max_iterations) {
-        it += 1;
-        let Some(idx) = sample_distinct::<4>(&mut rng, n) else {
-            continue;
-        };
+    let hypothesis = |idx: &[usize; 4]| {
         let p = |i: usize| src.get(idx[i]).copied().unwrap_or((0.0, 0.0));
         let q = |i: usize| dst.get(idx[i]).copied().unwrap_or((0.0, 0.0));
         let degenerate = (0..4).any(|skip| {
@@ -228,28 +196,16 @@ pub fn ransac_homography(
                 || area2(q(tri[0]), q(tri[1]), q(tri[2])) < 1e-3
         });
         if degenerate {
-            continue;
+            return None;
         }
-        let Some(h) = fit_dlt(src, dst, |i| idx.contains(&i)) else {
-            continue;
-        };
-        let count = score(&h, src, dst, t2, inliers);
-        if count > scratch_best {
-            scratch_best = count;
-            best = Some((h, count));
-            needed = needed_iterations(
-                count as f32 / n as f32,
-                4,
-                cfg.confidence,
-                cfg.max_iterations,
-            );
-        }
-    }
-    let Some((h, _)) = best else {
-        return Ok(None);
+        fit_dlt(src, dst, |i| idx.contains(&i))
     };
-    score(&h, src, dst, t2, inliers);
-    let refit = fit_dlt(src, dst, |i| inliers.get(i).copied().unwrap_or(false)).unwrap_or(h);
-    let count = score(&refit, src, dst, t2, inliers);
-    Ok(Some((refit, count)))
+    Ok(ransac_loop(
+        n,
+        cfg,
+        hypothesis,
+        |h: &Homography, mask: &mut [bool]| score(h, src, dst, t2, mask),
+        |mask: &[bool]| fit_dlt(src, dst, |i| mask.get(i).copied().unwrap_or(false)),
+        inliers,
+    ))
 }

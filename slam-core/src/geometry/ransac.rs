@@ -1,10 +1,12 @@
 //! Pieces shared by the RANSAC estimators (homography, fundamental matrix, PnP): drawing a
-//! sample of distinct indices from the seeded generator, and the adaptive number of samples.
+//! sample of distinct indices from the seeded generator, the adaptive number of samples, the
+//! Hartley normalisation of point sets, and the sample-score-refit loop of the 2-D models.
 //!
 //! Logarithms and square roots in the geometry use nalgebra's `ComplexField` (libm on
 //! no_std targets), not micromath's fast approximations: micromath's `ln(0.9375)` is far
 //! enough off to stop RANSAC after 40 samples where 72 are needed.
 
+use crate::geometry::RansacConfig;
 use crate::image::test_pattern::XorShift32;
 
 /// `K` distinct indices below `n`, drawn from `rng` (at most `16 K` draws); `None` when
@@ -48,6 +50,75 @@ pub fn needed_iterations(inlier_ratio: f32, sample_size: u32, confidence: f32, m
     } else {
         max
     }
+}
+
+/// Hartley's normalising similarity of a point set: centroid to the origin, mean distance
+/// `sqrt(2)`. Returns `(scale, cx, cy)`, so that `p' = scale * (p - c)`; `None` for an empty
+/// set or coincident points.
+pub fn hartley_normaliser(
+    pts: impl Iterator<Item = (f32, f32)> + Clone,
+) -> Option<(f32, f32, f32)> {
+    let mut n = 0f32;
+    let (mut sx, mut sy) = (0f32, 0f32);
+    for (x, y) in pts.clone() {
+        sx += x;
+        sy += y;
+        n += 1.0;
+    }
+    if n < 1.0 {
+        return None;
+    }
+    let (cx, cy) = (sx / n, sy / n);
+    let mut d = 0f32;
+    for (x, y) in pts {
+        d += nalgebra::ComplexField::sqrt((x - cx) * (x - cx) + (y - cy) * (y - cy));
+    }
+    let mean = d / n;
+    (mean > 1e-9).then(|| (core::f32::consts::SQRT_2 / mean, cx, cy))
+}
+
+/// The RANSAC loop of a model fitted from `K`-point samples of `n` correspondences: draw a
+/// sample, build a `hypothesis` from it (or skip it), `score` it (marking its inliers), keep
+/// the one with the most inliers (at least one), stop adaptively at `cfg.confidence`, then
+/// `refit` on the best model's inliers and score again. Returns the model and its inlier
+/// count, with `inliers` marked, or `None` when no hypothesis has an inlier.
+pub fn ransac_loop<M: Copy, const K: usize>(
+    n: usize,
+    cfg: &RansacConfig,
+    mut hypothesis: impl FnMut(&[usize; K]) -> Option<M>,
+    mut score: impl FnMut(&M, &mut [bool]) -> usize,
+    refit: impl Fn(&[bool]) -> Option<M>,
+    inliers: &mut [bool],
+) -> Option<(M, usize)> {
+    let mut rng = XorShift32::new(cfg.seed);
+    let sample_size = u32::try_from(K).unwrap_or(u32::MAX);
+    let mut best: Option<(M, usize)> = None;
+    let mut needed = cfg.max_iterations;
+    let mut it = 0;
+    while it < needed.min(cfg.max_iterations) {
+        it += 1;
+        let Some(idx) = sample_distinct::<K>(&mut rng, n) else {
+            continue;
+        };
+        let Some(model) = hypothesis(&idx) else {
+            continue;
+        };
+        let count = score(&model, inliers);
+        if count > best.map_or(0, |(_, c)| c) {
+            best = Some((model, count));
+            needed = needed_iterations(
+                count as f32 / n as f32,
+                sample_size,
+                cfg.confidence,
+                cfg.max_iterations,
+            );
+        }
+    }
+    let (model, _) = best?;
+    score(&model, inliers);
+    let refit = refit(inliers).unwrap_or(model);
+    let count = score(&refit, inliers);
+    Some((refit, count))
 }
 
 #[cfg(test)]
