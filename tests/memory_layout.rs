@@ -50,10 +50,32 @@ fn fmt(n: usize) -> String {
     out
 }
 
-#[test]
-fn memory_layout_md_matches_the_code() {
+/// The path of memory-layout.md and its text.
+fn layout_doc() -> (&'static str, String) {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/memory-layout.md");
     let doc = std::fs::read_to_string(path).expect("memory-layout.md at the top level");
+    (path, doc)
+}
+
+/// Asserts that the table row named `name` states both byte counts.
+fn assert_row(path: &str, doc: &str, name: &str, a: usize, b: usize) {
+    println!("{name}: {} / {}", fmt(a), fmt(b));
+    let line = doc
+        .lines()
+        .find(|l| l.starts_with(&format!("| {name} |")))
+        .unwrap_or_else(|| panic!("{path}: no table row starting with `| {name} |`"));
+    for v in [a, b] {
+        assert!(
+            line.contains(&format!("| {} |", fmt(v))),
+            "{path}: row `{name}` should state {} bytes: {line}",
+            fmt(v)
+        );
+    }
+}
+
+#[test]
+fn memory_layout_md_matches_the_code() {
+    let (path, doc) = layout_doc();
     assert_eq!(
         size_of::<Keypoint>(),
         12,
@@ -64,22 +86,9 @@ fn memory_layout_md_matches_the_code() {
         20,
         "Candidate size changed: update memory-layout.md"
     );
-    for (name, a, b) in rows() {
-        println!("{name}: {} / {}", fmt(a), fmt(b));
-    }
     let mut total = (0, 0);
     for (name, a, b) in rows() {
-        let line = doc
-            .lines()
-            .find(|l| l.starts_with(&format!("| {name} |")))
-            .unwrap_or_else(|| panic!("{path}: no table row starting with `| {name} |`"));
-        for v in [a, b] {
-            assert!(
-                line.contains(&format!("| {} |", fmt(v))),
-                "{path}: row `{name}` should state {} bytes: {line}",
-                fmt(v)
-            );
-        }
+        assert_row(path, &doc, name, a, b);
         total = (total.0 + a, total.1 + b);
     }
     let line = doc
@@ -105,8 +114,7 @@ fn memory_layout_md_states_the_tracker_sizes() {
         56,
         "MapPoint size changed: update memory-layout.md"
     );
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/memory-layout.md");
-    let doc = std::fs::read_to_string(path).expect("memory-layout.md at the top level");
+    let (path, doc) = layout_doc();
     let p = PyramidConfig::default();
     let rows = [
         (
@@ -121,17 +129,6 @@ fn memory_layout_md_states_the_tracker_sizes() {
         ),
     ];
     for (name, a, b) in rows {
-        println!("{name}: {} / {}", fmt(a), fmt(b));
-        let line = doc
-            .lines()
-            .find(|l| l.starts_with(&format!("| {name} |")))
-            .unwrap_or_else(|| panic!("{path}: no table row starting with `| {name} |`"));
-        for v in [a, b] {
-            assert!(
-                line.contains(&format!("| {} |", fmt(v))),
-                "{path}: row `{name}` should state {} bytes: {line}",
-                fmt(v)
-            );
-        }
+        assert_row(path, &doc, name, a, b);
     }
 }
