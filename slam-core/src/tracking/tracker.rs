@@ -261,6 +261,7 @@ pub struct Tracker<'s, const N: usize, const K: usize, const C: usize> {
     cur_pixels: Vec<(f32, f32), N>,
     mask: Vec<bool, N>,
     ids: Vec<u16, N>,
+    descriptors: Vec<(Descriptor, [f32; 2]), N>,
 }
 
 impl<'s, const N: usize, const K: usize, const C: usize> Tracker<'s, N, K, C> {
@@ -318,6 +319,7 @@ impl<'s, const N: usize, const K: usize, const C: usize> Tracker<'s, N, K, C> {
             cur_pixels: Vec::new(),
             mask: Vec::new(),
             ids: Vec::new(),
+            descriptors: Vec::new(),
         })
     }
 
@@ -676,24 +678,22 @@ impl<'s, const N: usize, const K: usize, const C: usize> Tracker<'s, N, K, C> {
     /// keyframe with the most matches.
     fn relocalise(&mut self, counts: &mut StageCounts) -> Option<Pose> {
         counts.detected = self.detect();
+        // This frame's descriptors, once, for matching against every keyframe.
+        self.descriptors.clear();
+        for i in 0..self.keypoints.len() {
+            let Some(k) = self.keypoints.get(i).copied() else {
+                continue;
+            };
+            if let Some(d) = self.describe_keypoint(&k) {
+                let _ = self.descriptors.push((d, [k.x.to_num(), k.y.to_num()]));
+            }
+        }
         let mut best: Option<Pose> = None;
         let mut best_inliers = 0;
         for kf in self.keyframes.iter() {
             self.world.clear();
             self.pixels.clear();
-            for i in 0..self.keypoints.len() {
-                let Some(k) = self.keypoints.get(i).copied() else {
-                    continue;
-                };
-                let Some(img) = self.cur.level(usize::from(k.level)) else {
-                    continue;
-                };
-                let Some((x, y)) = self.level_coords(k.level, k.x, k.y) else {
-                    continue;
-                };
-                let Some(d) = describe(&img, x, y, k.angle) else {
-                    continue;
-                };
+            for (d, pixel) in self.descriptors.iter() {
                 let (mut d1, mut d2, mut j1) = (u32::MAX, u32::MAX, None);
                 for (j, mp) in kf.points.iter().enumerate() {
                     let dist = d.distance(&mp.descriptor);
@@ -710,7 +710,7 @@ impl<'s, const N: usize, const K: usize, const C: usize> Tracker<'s, N, K, C> {
                 if let (true, Some(j)) = (good, j1) {
                     if let Some(mp) = kf.points.get(j) {
                         let _ = self.world.push(mp.world);
-                        let _ = self.pixels.push([k.x.to_num(), k.y.to_num()]);
+                        let _ = self.pixels.push(*pixel);
                     }
                 }
             }
