@@ -12,9 +12,11 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use slam::platform::image::to_gray;
 use slam::platform::synth::scene::Scene;
 use slam::platform::synth::{Scratch, Synthesizer};
-use slam::slam_core::geometry::camera::PinholeCamera;
-use slam::slam_core::image::{DepthView, ImageView};
-use slam::slam_core::tracking::tracker::{tracker_storage_bytes, NoClock, Tracker, TrackerConfig};
+use slam::slam_core::image::Copied;
+use slam::slam_core::tracking::tracker_pixel_bytes;
+use slam::slam_core::{
+    DepthView, Frame, ImageView, NoClock, PinholeCamera, Tracker, TrackerConfig, TrackerResources,
+};
 
 const W: usize = 640;
 const H: usize = 480;
@@ -33,21 +35,24 @@ fn bench(c: &mut Criterion) {
             (to_gray(&f.rgb, 3), f.depth)
         })
         .collect();
-    let cfg = TrackerConfig::default();
-    let mut storage = vec![0u8; tracker_storage_bytes(W, H, &cfg.pyramid)];
+    let cfg = TrackerConfig::new(W, H);
+    let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(W, H, &cfg.pyramid)];
+    let mut resources = Box::new(TrackerResources::<500, 4, 4096, _>::with_pixels(pixels));
     let mut g = c.benchmark_group("tracker/room_static_640x480");
     g.throughput(Throughput::Elements(FRAMES as u64));
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(8));
     g.bench_function("30_frames", |b| {
         b.iter(|| {
-            let mut t: Box<Tracker<'_, 500, 4, 4096>> =
-                Box::new(Tracker::new(W, H, camera, cfg, &mut storage).expect("tracker"));
+            let mut t: Tracker<'_, 500, 4, 4096> =
+                Tracker::new(&mut resources, cfg, camera).expect("tracker");
             let mut inliers = 0;
             for (gray, depth) in &frames {
                 let img = ImageView::packed(gray, W, H).expect("frame");
                 let d = DepthView::new(depth, W, H, W, factor, None).expect("depth");
-                let out = t.process(&img, Some(&d), &mut NoClock).expect("process");
+                let out = t
+                    .process(&Frame::new(img, Some(d)), &mut NoClock)
+                    .expect("process");
                 inliers += out.counts.pnp_inliers;
             }
             black_box(inliers)

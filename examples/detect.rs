@@ -3,11 +3,10 @@
 //! strongest keypoints.
 
 use slam::slam_core::config::{ExtractorConfig, PyramidConfig};
+use slam::slam_core::conformance::{keypoint_checksum, test_pattern};
 use slam::slam_core::features::extractor::extractor_scratch_bytes;
-use slam::slam_core::features::{keypoint_checksum, Extractor, KeypointBuffer};
-use slam::slam_core::image::{
-    pyramid_storage_bytes, test_pattern, ImageView, ImageViewMut, Pyramid,
-};
+use slam::slam_core::features::{Extractor, KeypointBuffer};
+use slam::slam_core::image::{pyramid_storage_bytes, ImageView, ImageViewMut, Pyramid};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();

@@ -1,7 +1,7 @@
 //! The host reference of the Cortex-M7 firmware: tracks the same embedded recording with the
 //! same tracker type and configuration (`slam_core::tracking::embedded`) through the same
 //! in-memory frame source, prints the same per-frame lines
-//! (`slam_core::tracking::report::FrameReport`) and the ATE against the recording's ground
+//! (`slam_core::conformance::FrameReport`) and the ATE against the recording's ground
 //! truth, and, given the firmware's output, compares the two frame by frame:
 //!
 //! - the state, the keyframe flag, the stage counts and the checksums of the integer stages
@@ -17,13 +17,10 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use slam::platform::eval::ate::{ate, AteOptions};
 use slam::platform::trajectory::{StampedPose, Trajectory};
-use slam::slam_core::geometry::camera::PinholeCamera;
+use slam::slam_core::conformance::FrameReport;
 use slam::slam_core::sensor::memory::MemorySource;
-use slam::slam_core::tracking::embedded::{
-    embedded_config, EmbeddedTracker, EMBEDDED_HEIGHT, EMBEDDED_STORAGE_BYTES, EMBEDDED_WIDTH,
-};
-use slam::slam_core::tracking::report::FrameReport;
-use slam::slam_core::tracking::tracker::NoClock;
+use slam::slam_core::tracking::embedded::{embedded_config, EmbeddedResources, EmbeddedTracker};
+use slam::slam_core::{LendingFrameSource, NoClock, PinholeCamera};
 
 /// Largest translation difference, metres.
 const MAX_TRANSLATION_M: f64 = 1e-4;
@@ -107,26 +104,22 @@ fn main() {
         .unwrap_or_else(|_| die(format!("{}:1: expected `fx fy cx cy`", cam_path.display())));
     let mut source = MemorySource::new(&data)
         .unwrap_or_else(|e| die(format!("{}: not a recording: {e:?}", rec_path.display())));
-    let mut storage = vec![0u8; EMBEDDED_STORAGE_BYTES];
-    let mut tracker: Box<EmbeddedTracker<'_>> = Box::new(
-        EmbeddedTracker::new_in_place(
-            EMBEDDED_WIDTH,
-            EMBEDDED_HEIGHT,
-            PinholeCamera::new(fx, fy, cx, cy),
-            embedded_config(),
-            &mut storage,
-        )
-        .unwrap_or_else(|e| die(format!("tracker: {e}"))),
-    );
+    let mut resources = Box::new(EmbeddedResources::new());
+    let mut tracker = EmbeddedTracker::new(
+        &mut resources,
+        embedded_config(),
+        PinholeCamera::new(fx, fy, cx, cy),
+    )
+    .unwrap_or_else(|e| die(format!("tracker: {e}")));
     let mut host = Vec::new();
     let mut estimate = Vec::new();
     let mut i = 0;
-    while let Some((info, img, depth)) = source
-        .next_frame_views()
+    while let Some((info, frame)) = source
+        .lend_frame()
         .unwrap_or_else(|e| die(format!("{}: frame {i}: {e:?}", rec_path.display())))
     {
         let out = tracker
-            .process_in_place(img, depth.as_ref(), &mut NoClock)
+            .process(frame, &mut NoClock)
             .unwrap_or_else(|e| die(format!("{}: frame {i}: {e}", rec_path.display())));
         let line = FrameReport {
             index: i,

@@ -1,7 +1,7 @@
 //! Host reference of the firmware smoke run: prints the same `keypoints=... checksum=...` line
 //! that the Cortex-M7 firmware prints, so CI can compare them.
 
-use slam::slam_core::features::smoke::{
+use slam::slam_core::conformance::smoke::{
     run_smoke, SMOKE_CANDIDATES, SMOKE_IMAGE_BYTES, SMOKE_PYRAMID_BYTES, SMOKE_SCRATCH_BYTES,
 };
 use slam::slam_core::features::{Extractor, KeypointBuffer};

@@ -2,20 +2,22 @@
 //! written as a recording (the layout of `sensor::memory`), read back through
 //! `MemorySource` (copying and in place), and tracked. The poses must equal, bit for bit, those
 //! of the same frames given to the tracker directly. The last path, frames and depth viewed in
-//! the recording and used as level 0 of the pyramids (`Tracker::process_in_place`), is the
+//! the recording and used as level 0 of the pyramids (`Tracker<.., InPlace>`), is the
 //! firmware's path under QEMU: its outputs and integer checksums must equal the copying
-//! tracker's.
+//! tracker's. Which of the two a tracker is, is its type: handing one the other's frames does
+//! not compile.
 
 use slam::platform::image::to_gray;
 use slam::platform::synth::scene::Scene;
 use slam::platform::synth::{Scratch, Synthesizer};
-use slam::slam_core::geometry::camera::PinholeCamera;
-use slam::slam_core::image::{DepthView, ImageView};
+use slam::slam_core::conformance::FrameChecksums;
+use slam::slam_core::image::{Copied, InPlace};
 use slam::slam_core::sensor::memory::{MemorySource, RecordingHeader};
-use slam::slam_core::sensor::{DepthFormat, FrameSource};
-use slam::slam_core::tracking::tracker::{
-    tracker_storage_bytes, tracker_storage_bytes_in_place, FrameChecksums, FrameOutput, NoClock,
-    Tracker, TrackerConfig, TrackingState,
+use slam::slam_core::sensor::DepthFormat;
+use slam::slam_core::tracking::tracker_pixel_bytes;
+use slam::slam_core::{
+    DepthView, Frame, FrameOutput, FrameSource, ImageView, LendingFrameSource, NoClock,
+    PinholeCamera, Tracker, TrackerConfig, TrackerResources, TrackingState,
 };
 
 const W: usize = 320;
@@ -23,20 +25,22 @@ const H: usize = 240;
 const FRAMES: usize = 6;
 const PERIOD_NS: u64 = 33_333_333;
 
+type Resources = TrackerResources<300, 4, 2048, Vec<u8>>;
+
 fn config() -> TrackerConfig {
-    TrackerConfig {
-        extractor: slam::slam_core::config::ExtractorConfig {
-            max_features: 300,
-            ..Default::default()
-        },
-        ..TrackerConfig::default()
-    }
+    let mut cfg = TrackerConfig::new(W, H);
+    cfg.extractor.max_features = 300;
+    cfg
 }
 
-fn tracker(storage: &mut Vec<u8>, camera: PinholeCamera) -> Box<Tracker<'_, 300, 4, 2048>> {
-    let cfg = config();
-    storage.resize(tracker_storage_bytes(W, H, &cfg.pyramid), 0);
-    Box::new(Tracker::new(W, H, camera, cfg, storage).unwrap())
+/// Resources for a tracker that holds frames as `F` says.
+fn resources<F: slam::slam_core::image::FrameAccess>() -> Box<Resources> {
+    let pixels = vec![0u8; tracker_pixel_bytes::<F>(W, H, &config().pyramid)];
+    Box::new(Resources::with_pixels(pixels))
+}
+
+fn tracker(resources: &mut Resources, camera: PinholeCamera) -> Tracker<'_, 300, 4, 2048> {
+    Tracker::new(resources, config(), camera).unwrap()
 }
 
 #[test]
@@ -73,14 +77,16 @@ fn memory_source_feeds_the_tracker_like_direct_frames() {
     assert_eq!(rec.len(), 24 + FRAMES * (8 + 3 * W * H));
 
     // Directly.
-    let mut storage = Vec::new();
-    let mut direct = tracker(&mut storage, camera);
+    let mut res = resources::<Copied>();
+    let mut direct = tracker(&mut res, camera);
     let (expected, sums): (Vec<FrameOutput>, Vec<FrameChecksums>) = frames
         .iter()
         .map(|(g, d)| {
             let img = ImageView::packed(g, W, H).unwrap();
             let dv = DepthView::new(d, W, H, W, 5000, None).unwrap();
-            let out = direct.process(&img, Some(&dv), &mut NoClock).unwrap();
+            let out = direct
+                .process(&Frame::new(img, Some(dv)), &mut NoClock)
+                .unwrap();
             (out, direct.checksums())
         })
         .unzip();
@@ -90,54 +96,36 @@ fn memory_source_feeds_the_tracker_like_direct_frames() {
     // Through the trait, with caller buffers as on firmware.
     let mut source = MemorySource::new(&rec).unwrap();
     assert_eq!((source.frame_size(), source.has_depth()), ((W, H), true));
-    let mut storage = Vec::new();
-    let mut t = tracker(&mut storage, camera);
+    let mut res = resources::<Copied>();
+    let mut t = tracker(&mut res, camera);
     let (mut gray, mut depth) = (vec![0u8; W * H], vec![0u16; W * H]);
     let mut n = 0;
     while let Some(info) = source.next_frame(&mut gray, Some(&mut depth)).unwrap() {
         assert_eq!(info.timestamp_ns, Some(n as u64 * PERIOD_NS));
-        let img = info.gray_view(&gray).unwrap();
-        let dv = info.depth_view(&depth).unwrap();
-        let out = t.process(&img, dv.as_ref(), &mut NoClock).unwrap();
+        let out = t
+            .process(&info.frame(&gray, &depth).unwrap(), &mut NoClock)
+            .unwrap();
         assert_eq!(out, expected[n], "frame {n}");
         n += 1;
     }
     assert_eq!(n, FRAMES);
 
-    // In place: the gray image is read from the recording without a copy.
-    source.rewind();
-    let mut storage = Vec::new();
-    let mut t = tracker(&mut storage, camera);
-    let mut n = 0;
-    while let Some((info, img)) = source.next_frame_in_place(Some(&mut depth)).unwrap() {
-        let dv = info.depth_view(&depth).unwrap();
-        let out = t.process(&img, dv.as_ref(), &mut NoClock).unwrap();
-        assert_eq!(out, expected[n], "frame {n} in place");
-        n += 1;
-    }
-    assert_eq!(n, FRAMES);
-
-    // Frames and depth in place, as level 0 of the pyramids: no frame is copied.
+    // Frames and depth lent in place, as level 0 of the pyramids: no frame is copied.
     source.rewind();
     let cfg = config();
-    let mut storage = vec![0u8; tracker_storage_bytes_in_place(W, H, &cfg.pyramid)];
+    let in_place = tracker_pixel_bytes::<InPlace>(W, H, &cfg.pyramid);
     assert_eq!(
-        storage.len() + 2 * W * H,
-        tracker_storage_bytes(W, H, &cfg.pyramid)
+        in_place + 2 * W * H,
+        tracker_pixel_bytes::<Copied>(W, H, &cfg.pyramid)
     );
-    let mut t: Box<Tracker<'_, 300, 4, 2048>> =
-        Box::new(Tracker::new_in_place(W, H, camera, cfg, &mut storage).unwrap());
-    // A tracker that reads frames in place refuses frames to copy, and the other way round.
-    let first = ImageView::packed(&frames[0].0, W, H).unwrap();
-    assert!(t.process(&first, None, &mut NoClock).is_err());
-    let mut copy_storage = Vec::new();
-    let mut copying = tracker(&mut copy_storage, camera);
-    assert!(copying.process_in_place(first, None, &mut NoClock).is_err());
-    let mut t: Box<Tracker<'_, 300, 4, 2048>> =
-        Box::new(Tracker::new_in_place(W, H, camera, cfg, &mut storage).unwrap());
+    // Resources too small for the kind of tracker are refused, naming the bytes needed.
+    let mut small = Box::new(Resources::with_pixels(vec![0u8; in_place - 1]));
+    assert!(Tracker::<'_, 300, 4, 2048, InPlace>::new(&mut small, cfg, camera).is_err());
+    let mut res = resources::<InPlace>();
+    let mut t: Tracker<'_, 300, 4, 2048, InPlace> = Tracker::new(&mut res, cfg, camera).unwrap();
     let mut n = 0;
-    while let Some((_, img, dv)) = source.next_frame_views().unwrap() {
-        let out = t.process_in_place(img, dv.as_ref(), &mut NoClock).unwrap();
+    while let Some((_, frame)) = source.lend_frame().unwrap() {
+        let out = t.process(frame, &mut NoClock).unwrap();
         assert_eq!(out, expected[n], "frame {n} in place, no copy");
         assert_eq!(t.checksums(), sums[n], "frame {n} checksums");
         n += 1;

@@ -5,10 +5,11 @@
 use slam::platform::image::to_gray;
 use slam::platform::synth::scene::Scene;
 use slam::platform::synth::{Scratch, Synthesizer};
-use slam::slam_core::geometry::camera::PinholeCamera;
-use slam::slam_core::image::{DepthView, ImageView};
-use slam::slam_core::tracking::tracker::{
-    tracker_storage_bytes, FrameOutput, NoClock, Tracker, TrackerConfig, TrackingState,
+use slam::slam_core::image::Copied;
+use slam::slam_core::tracking::tracker_pixel_bytes;
+use slam::slam_core::{
+    DepthView, Frame, FrameOutput, ImageView, NoClock, PinholeCamera, Tracker, TrackerConfig,
+    TrackerResources, TrackingState,
 };
 
 const W: usize = 320;
@@ -49,7 +50,7 @@ fn step<const N: usize, const K: usize, const C: usize>(
 ) -> FrameOutput {
     let img = ImageView::packed(gray, W, H).unwrap();
     let d = depth.map(|d| DepthView::new(d, W, H, W, 5000, None).unwrap());
-    let out = t.process(&img, d.as_ref(), &mut NoClock).unwrap();
+    let out = t.process(&Frame::new(img, d), &mut NoClock).unwrap();
     // The invariant of every case: a pose exactly when tracking or relocalised.
     let has_pose = matches!(
         out.state,
@@ -59,23 +60,25 @@ fn step<const N: usize, const K: usize, const C: usize>(
     out
 }
 
-fn tracker(storage: &mut Vec<u8>, camera: PinholeCamera) -> Box<Tracker<'_, 300, 4, 2048>> {
-    let cfg = TrackerConfig {
-        extractor: slam::slam_core::config::ExtractorConfig {
-            max_features: 300,
-            ..Default::default()
-        },
-        ..TrackerConfig::default()
-    };
-    storage.resize(tracker_storage_bytes(W, H, &cfg.pyramid), 0);
-    Box::new(Tracker::new(W, H, camera, cfg, storage).unwrap())
+type Resources = TrackerResources<300, 4, 2048, Vec<u8>>;
+
+fn resources() -> Box<Resources> {
+    let cfg = TrackerConfig::new(W, H);
+    let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(W, H, &cfg.pyramid)];
+    Box::new(Resources::with_pixels(pixels))
+}
+
+fn tracker(resources: &mut Resources, camera: PinholeCamera) -> Tracker<'_, 300, 4, 2048> {
+    let mut cfg = TrackerConfig::new(W, H);
+    cfg.extractor.max_features = 300;
+    Tracker::new(resources, cfg, camera).unwrap()
 }
 
 #[test]
 fn no_depth_keeps_initialising_then_tracking_goes_on_without_it() {
     let mut seq = Sequence::new();
-    let mut storage = Vec::new();
-    let mut t = tracker(&mut storage, seq.camera());
+    let mut res = resources();
+    let mut t = tracker(&mut res, seq.camera());
     let (g0, d0) = seq.frame(0);
     assert_eq!(step(&mut t, &g0, None).state, TrackingState::Initialising);
     let zero = vec![0u16; W * H];
@@ -103,8 +106,8 @@ fn no_depth_keeps_initialising_then_tracking_goes_on_without_it() {
 #[test]
 fn repeated_frame_keeps_tracking_and_settles() {
     let mut seq = Sequence::new();
-    let mut storage = Vec::new();
-    let mut t = tracker(&mut storage, seq.camera());
+    let mut res = resources();
+    let mut t = tracker(&mut res, seq.camera());
     for i in 0..4 {
         let (g, d) = seq.frame(i);
         step(&mut t, &g, Some(&d));
@@ -131,8 +134,8 @@ fn repeated_frame_keeps_tracking_and_settles() {
 #[test]
 fn black_frame_loses_tracking_and_the_next_frames_relocalise() {
     let mut seq = Sequence::new();
-    let mut storage = Vec::new();
-    let mut t = tracker(&mut storage, seq.camera());
+    let mut res = resources();
+    let mut t = tracker(&mut res, seq.camera());
     for i in 0..5 {
         let (g, d) = seq.frame(i);
         assert_ne!(step(&mut t, &g, Some(&d)).state, TrackingState::Lost);
@@ -158,8 +161,8 @@ fn black_frame_loses_tracking_and_the_next_frames_relocalise() {
 #[test]
 fn jump_in_pose_ends_in_a_defined_state() {
     let mut seq = Sequence::new();
-    let mut storage = Vec::new();
-    let mut t = tracker(&mut storage, seq.camera());
+    let mut res = resources();
+    let mut t = tracker(&mut res, seq.camera());
     for i in 0..3 {
         let (g, d) = seq.frame(i);
         step(&mut t, &g, Some(&d));
@@ -181,15 +184,15 @@ fn jump_in_pose_ends_in_a_defined_state() {
 #[test]
 fn wrong_frame_size_is_an_error() {
     let seq = Sequence::new();
-    let mut storage = Vec::new();
-    let mut t = tracker(&mut storage, seq.camera());
+    let mut res = resources();
+    let mut t = tracker(&mut res, seq.camera());
     let small = vec![0u8; 100 * 80];
     let img = ImageView::packed(&small, 100, 80).unwrap();
-    assert!(t.process(&img, None, &mut NoClock).is_err());
+    assert!(t.process(&Frame::new(img, None), &mut NoClock).is_err());
     let gray = vec![0u8; W * H];
     let img = ImageView::packed(&gray, W, H).unwrap();
     let depth = vec![0u16; 10 * 10];
     let d = DepthView::new(&depth, 10, 10, 10, 5000, None).unwrap();
-    assert!(t.process(&img, Some(&d), &mut NoClock).is_err());
+    assert!(t.process(&Frame::new(img, Some(d)), &mut NoClock).is_err());
     assert_eq!(t.state(), TrackingState::Initialising);
 }

@@ -8,10 +8,11 @@ use std::time::Instant;
 use slam::platform::image::to_gray;
 use slam::platform::synth::scene::Scene;
 use slam::platform::synth::{Scratch, Synthesizer};
-use slam::slam_core::geometry::camera::PinholeCamera;
-use slam::slam_core::image::{DepthView, ImageView};
-use slam::slam_core::tracking::tracker::{
-    tracker_storage_bytes, Clock, Tracker, TrackerConfig, TrackingState,
+use slam::slam_core::image::Copied;
+use slam::slam_core::tracking::tracker_pixel_bytes;
+use slam::slam_core::{
+    Clock, DepthView, Frame, ImageView, PinholeCamera, Tracker, TrackerConfig, TrackerResources,
+    TrackingState,
 };
 
 struct HostClock(Instant);
@@ -30,10 +31,11 @@ fn room_static_is_tracked_without_loss() {
     let c = &synth.camera;
     let camera = PinholeCamera::new(c.fx as f32, c.fy as f32, c.cx as f32, c.cy as f32);
     let factor = c.depth_factor.round() as u16;
-    let cfg = TrackerConfig::default();
-    let mut storage = vec![0u8; tracker_storage_bytes(w, h, &cfg.pyramid)];
-    let mut tracker: Box<Tracker<'_, 500, 4, 4096>> =
-        Box::new(Tracker::new(w, h, camera, cfg, &mut storage).expect("tracker"));
+    let cfg = TrackerConfig::new(w, h);
+    let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(w, h, &cfg.pyramid)];
+    let mut resources = Box::new(TrackerResources::<500, 4, 4096, _>::with_pixels(pixels));
+    let mut tracker: Tracker<'_, 500, 4, 4096> =
+        Tracker::new(&mut resources, cfg, camera).expect("tracker");
     let mut scratch = Scratch::default();
     let mut clock = HostClock(Instant::now());
     let gt0 = synth.pose(0);
@@ -45,7 +47,9 @@ fn room_static_is_tracked_without_loss() {
         let gray = to_gray(&f.rgb, 3);
         let img = ImageView::packed(&gray, w, h).unwrap();
         let depth = DepthView::new(&f.depth, w, h, w, factor, None).unwrap();
-        let out = tracker.process(&img, Some(&depth), &mut clock).unwrap();
+        let out = tracker
+            .process(&Frame::new(img, Some(depth)), &mut clock)
+            .unwrap();
         assert!(
             matches!(out.state, TrackingState::Tracking),
             "frame {i}: state {:?}, counts {:?}",

@@ -6,7 +6,8 @@
 
 use std::path::{Path, PathBuf};
 
-use slam::slam_core::image::{test_pattern, ImageViewMut};
+use slam::slam_core::conformance::test_pattern;
+use slam::slam_core::image::ImageViewMut;
 
 /// A named 8-bit grayscale image.
 pub struct BenchImage {

@@ -20,10 +20,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
-use slam_core::geometry::camera::PinholeCamera;
-use slam_core::image::{DepthView, ImageView};
-use slam_core::tracking::tracker::{
-    tracker_storage_bytes, Clock, FrameOutput, Tracker, TrackerConfig, TrackingState,
+use slam_core::image::{Copied, DepthView, Frame, ImageView};
+use slam_core::tracking::tracker_pixel_bytes;
+use slam_core::{
+    Clock, FrameOutput, PinholeCamera, Tracker, TrackerConfig, TrackerResources, TrackingState,
 };
 
 use crate::dataset::Dataset;
@@ -38,8 +38,12 @@ pub const HOST_KEYFRAMES: usize = 8;
 /// Extractor candidate capacity on the host.
 pub const HOST_CANDIDATES: usize = 4096;
 
-/// The host tracker type.
-pub type HostTracker<'s> = Tracker<'s, HOST_MAX_POINTS, HOST_KEYFRAMES, HOST_CANDIDATES>;
+/// The host tracker type (frames copied in).
+pub type HostTracker<'r> = Tracker<'r, HOST_MAX_POINTS, HOST_KEYFRAMES, HOST_CANDIDATES>;
+
+/// The host tracker's buffers, with its pixel storage on the heap.
+pub type HostResources =
+    TrackerResources<HOST_MAX_POINTS, HOST_KEYFRAMES, HOST_CANDIDATES, Vec<u8>>;
 
 struct HostClock(Instant);
 
@@ -132,12 +136,11 @@ pub fn run_dataset(
         ));
     }
     let camera = PinholeCamera::new(cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
-    let cfg = TrackerConfig::default();
-    let mut storage = vec![0u8; tracker_storage_bytes(w, h, &cfg.pyramid)];
-    let mut tracker: Box<HostTracker<'_>> = Box::new(
-        Tracker::new(w, h, camera, cfg, &mut storage)
-            .map_err(|e| Error::data(format!("{}: {e}", dataset.root.display())))?,
-    );
+    let cfg = TrackerConfig::new(w, h);
+    let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(w, h, &cfg.pyramid)];
+    let mut resources = Box::new(HostResources::with_pixels(pixels));
+    let mut tracker: HostTracker<'_> = Tracker::new(&mut resources, cfg, camera)
+        .map_err(|e| Error::data(format!("{}: {e}", dataset.root.display())))?;
     let mut clock = HostClock(Instant::now());
     let n = max_frames.unwrap_or(usize::MAX).min(dataset.len());
     let mut frames = Vec::with_capacity(n);
@@ -176,7 +179,7 @@ pub fn run_dataset(
         };
         let t0 = Instant::now();
         let out = tracker
-            .process(&img, depth.as_ref(), &mut clock)
+            .process(&Frame::new(img, depth), &mut clock)
             .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
         let seconds = t0.elapsed().as_secs_f64();
         if let Some(p) = &out.world_from_camera {

@@ -13,9 +13,12 @@ use crate::features::extractor::Extractor;
 use crate::features::grid::CandidateBuffer;
 use crate::geometry::fundamental::Fundamental;
 use crate::geometry::se3::Pose;
-use crate::image::{DepthView, ImageView, ImageViewMut, Pyramid};
+use crate::image::{DepthView, FrameAccess, ImageView, ImageViewMut, Pyramid};
 use crate::map::octree::{Leaves, Octree, SliceSink, UpdateSet};
-use crate::tracking::tracker::{Keyframe, Tracker};
+use crate::tracking::correspondence::CorrespondenceSet;
+use crate::tracking::keyframe::{Keyframe, Keyframes};
+use crate::tracking::resources::TrackerResources;
+use crate::tracking::Tracker;
 
 /// Rows of a 3x3 matrix.
 fn rows(m: &nalgebra::Matrix3<f32>) -> [[f32; 3]; 3] {
@@ -80,7 +83,7 @@ impl Format for DepthView<'_> {
     }
 }
 
-impl Format for Pyramid<'_> {
+impl<F: FrameAccess> Format for Pyramid<'_, F> {
     fn format(&self, f: Formatter<'_>) {
         let (w, h) = self.level_size(0).unwrap_or((0, 0));
         write!(
@@ -124,7 +127,41 @@ impl<const N: usize> Format for Keyframe<N> {
     }
 }
 
-impl<const N: usize, const K: usize, const C: usize> Format for Tracker<'_, N, K, C> {
+impl<const N: usize, const K: usize> Format for Keyframes<N, K> {
+    fn format(&self, f: Formatter<'_>) {
+        let last = self.newest().map(|k| k.frame);
+        write!(
+            f,
+            "Keyframes {{ {}/{}, newest from frame {} }}",
+            self.len(),
+            K,
+            last
+        );
+    }
+}
+
+impl<const N: usize> Format for CorrespondenceSet<N> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(f, "CorrespondenceSet {{ {}/{} points }}", self.len(), N);
+    }
+}
+
+impl<const N: usize, const K: usize, const C: usize, S> Format for TrackerResources<N, K, C, S> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "TrackerResources {{ N {}, K {}, C {}, {} pixel storage bytes }}",
+            N,
+            K,
+            C,
+            core::mem::size_of::<S>()
+        );
+    }
+}
+
+impl<const N: usize, const K: usize, const C: usize, F: FrameAccess> Format
+    for Tracker<'_, N, K, C, F>
+{
     fn format(&self, f: Formatter<'_>) {
         let last = self.keyframes().last().map(|k| k.frame);
         write!(
@@ -181,7 +218,13 @@ impl Format for SliceSink<'_> {
 fn every_public_type_is_format() {
     fn is_format<T: Format + ?Sized>() {}
     use crate::*;
-    is_format::<checksum::Fnv1a>();
+    #[cfg(feature = "conformance")]
+    {
+        is_format::<conformance::Fnv1a>();
+        is_format::<conformance::FrameChecksums>();
+        is_format::<conformance::FrameReport<'static>>();
+        is_format::<conformance::smoke::SmokeResult>();
+    }
     is_format::<config::LkConfig>();
     is_format::<config::PyramidConfig>();
     is_format::<config::FastConfig>();
@@ -197,7 +240,7 @@ fn every_public_type_is_format() {
     is_format::<features::grid::Candidate>();
     is_format::<features::grid::SpreadStats>();
     is_format::<features::grid::CandidateBuffer<4>>();
-    is_format::<features::smoke::SmokeResult>();
+    is_format::<features::matcher::MatchConfig>();
     is_format::<flow::lk::TrackStatus>();
     is_format::<flow::lk::TrackedPoint>();
     is_format::<geometry::Point2>();
@@ -213,7 +256,11 @@ fn every_public_type_is_format() {
     is_format::<image::ImageViewMut<'static>>();
     is_format::<image::DepthView<'static>>();
     is_format::<image::Pyramid<'static>>();
-    is_format::<image::test_pattern::XorShift32>();
+    is_format::<image::Pyramid<'static, image::InPlace>>();
+    is_format::<image::Copied>();
+    is_format::<image::InPlace>();
+    is_format::<image::Frame<'static>>();
+    is_format::<geometry::random::XorShift32>();
     is_format::<config::OctreeConfig>();
     is_format::<map::octree::Key>();
     is_format::<map::octree::Occupancy>();
@@ -237,18 +284,23 @@ fn every_public_type_is_format() {
     is_format::<sensor::arducam::ChipId>();
     is_format::<sensor::arducam::ArduCamMini2mp<u8, u8, u8>>();
     is_format::<sensor::arducam::ov2640::Reg>();
+    is_format::<sensor::NoClock>();
     is_format::<tracking::keyframe::KeyframePolicy>();
     is_format::<tracking::keyframe::KeyframeReason>();
-    is_format::<tracking::tracker::NoClock>();
-    is_format::<tracking::tracker::TrackingState>();
-    is_format::<tracking::tracker::GeometricGate>();
-    is_format::<tracking::tracker::TrackerConfig>();
-    is_format::<tracking::tracker::MapPoint>();
-    is_format::<tracking::tracker::Keyframe<4>>();
-    is_format::<tracking::tracker::StageCounts>();
-    is_format::<tracking::tracker::StageTimes>();
-    is_format::<tracking::tracker::FrameChecksums>();
-    is_format::<tracking::report::FrameReport<'static>>();
-    is_format::<tracking::tracker::FrameOutput>();
-    is_format::<tracking::tracker::Tracker<'static, 4, 2, 4>>();
+    is_format::<tracking::keyframe::MapPoint>();
+    is_format::<tracking::keyframe::Keyframe<4>>();
+    is_format::<tracking::keyframe::Keyframes<4, 2>>();
+    is_format::<tracking::keyframe::KeyframeSource<'static, 'static, image::Copied>>();
+    is_format::<tracking::config::GeometricGate>();
+    is_format::<tracking::config::TrackerConfig>();
+    is_format::<tracking::correspondence::CorrespondenceSet<4>>();
+    is_format::<tracking::output::TrackingState>();
+    is_format::<tracking::output::StageCounts>();
+    is_format::<tracking::output::StageTimes>();
+    is_format::<tracking::output::FrameOutput>();
+    is_format::<tracking::predict::MotionModel>();
+    is_format::<tracking::relocalise::Relocalisation>();
+    is_format::<tracking::relocalise::RelocaliseParams<'static>>();
+    is_format::<tracking::resources::TrackerResources<4, 2, 4, [u8; 0]>>();
+    is_format::<tracking::Tracker<'static, 4, 2, 4>>();
 }

@@ -3,13 +3,14 @@
 //! Tracks the embedded 320x240 RGB-D recording (rendered by our synthetic renderer, see
 //! `build.rs`) with the firmware-sized tracker of `slam_core::tracking::embedded`, the same
 //! type and configuration the host reference (`examples/firmware_reference.rs`) runs. All
-//! memory is `static` (no heap); frames are read in place from the recording through
+//! memory is `static` (no heap): one `EmbeddedResources`. Frames are lent in place from the
+//! recording through the `LendingFrameSource` trait of
 //! `slam_core::sensor::memory::MemorySource`, the in-memory implementation of the frame-source
-//! trait a camera driver implements. It prints over semihosting:
+//! traits a camera driver implements. It prints over semihosting:
 //!
 //! - the timer calibration (`calibration_loop ...`, `calibration ...`);
 //! - `buffers ...`: the static buffers;
-//! - per frame, the line of `slam_core::tracking::report::FrameReport` (state, pose, counts,
+//! - per frame, the line of `slam_core::conformance::FrameReport` (state, pose, counts,
 //!   checksums of the pyramid, keypoints and tracked positions) followed by
 //!   ` instructions=total,pyramid,flow,cull,pnp,keyframe`;
 //! - `summary frames=.. tracked=.. lost=.. instructions_median=.. instructions_max=..
@@ -24,17 +25,14 @@ mod profile;
 mod stack;
 mod timer;
 
-use core::mem::MaybeUninit;
-
 use cortex_m_rt::{entry, exception, ExceptionFrame};
 use cortex_m_semihosting::{debug, hprintln};
-use slam_core::geometry::camera::PinholeCamera;
+use slam_core::conformance::FrameReport;
 use slam_core::sensor::memory::MemorySource;
 use slam_core::tracking::embedded::{
-    embedded_config, EmbeddedTracker, EMBEDDED_HEIGHT, EMBEDDED_STORAGE_BYTES, EMBEDDED_WIDTH,
+    embedded_config, EmbeddedResources, EmbeddedTracker, EMBEDDED_PIXEL_BYTES,
 };
-use slam_core::tracking::report::FrameReport;
-use slam_core::tracking::tracker::{Clock, TrackingState};
+use slam_core::{Clock, LendingFrameSource, PinholeCamera, TrackingState};
 
 mod recording {
     include!(concat!(env!("OUT_DIR"), "/recording.rs"));
@@ -62,8 +60,7 @@ impl Clock for InstructionClock {
 #[entry]
 fn main() -> ! {
     // cortex-m-rt turns these into `&'static mut` references that only `main` holds.
-    static mut STORAGE: [u8; EMBEDDED_STORAGE_BYTES] = [0; EMBEDDED_STORAGE_BYTES];
-    static mut TRACKER: MaybeUninit<EmbeddedTracker<'static>> = MaybeUninit::uninit();
+    static mut RESOURCES: EmbeddedResources = EmbeddedResources::new();
     static mut INSTRUCTIONS: [u64; MAX_FRAMES] = [0; MAX_FRAMES];
 
     stack::paint();
@@ -71,21 +68,16 @@ fn main() -> ! {
     timer::start();
     let Some(per_tick) = calibrate() else { fail() };
     hprintln!(
-        "buffers tracker_storage_bytes={} tracker_state_bytes={} recording_bytes={}",
-        EMBEDDED_STORAGE_BYTES,
+        "buffers tracker_pixel_bytes={} tracker_resources_bytes={} tracker_bytes={} recording_bytes={}",
+        EMBEDDED_PIXEL_BYTES,
+        core::mem::size_of::<EmbeddedResources>() - EMBEDDED_PIXEL_BYTES,
         core::mem::size_of::<EmbeddedTracker<'static>>(),
         recording::RECORDING_BYTES
     );
     let [fx, fy, cx, cy] = recording::CAMERA;
     let camera = PinholeCamera::new(fx, fy, cx, cy);
-    let tracker = match EmbeddedTracker::new_in_place(
-        EMBEDDED_WIDTH,
-        EMBEDDED_HEIGHT,
-        camera,
-        embedded_config(),
-        STORAGE,
-    ) {
-        Ok(t) => TRACKER.write(t),
+    let mut tracker = match EmbeddedTracker::new(RESOURCES, embedded_config(), camera) {
+        Ok(t) => t,
         Err(e) => {
             hprintln!("firmware error: tracker: {}", e);
             fail()
@@ -107,8 +99,8 @@ fn main() -> ! {
     profile::run(&source, &mut clock, &[0, 11, 23]);
     let (mut frames, mut lost) = (0usize, 0usize);
     loop {
-        let (img, depth) = match source.next_frame_views() {
-            Ok(Some((_, img, depth))) => (img, depth),
+        let frame = match source.lend_frame() {
+            Ok(Some((_, frame))) => frame,
             Ok(None) => break,
             Err(e) => {
                 hprintln!("firmware error: frame {}: {:?}", frames, e);
@@ -116,7 +108,7 @@ fn main() -> ! {
             }
         };
         let t0 = clock.now_ns();
-        let out = match tracker.process_in_place(img, depth.as_ref(), &mut clock) {
+        let out = match tracker.process(frame, &mut clock) {
             Ok(o) => o,
             Err(e) => {
                 hprintln!("firmware error: frame {}: {}", frames, e);

@@ -15,11 +15,11 @@ use slam_core::features::{Extractor, KeypointBuffer};
 use slam_core::image::pyramid::level_scale_q16;
 use slam_core::image::{pyramid_storage_bytes, Pyramid};
 use slam_core::sensor::memory::MemorySource;
+use slam_core::sensor::Clock;
 use slam_core::tracking::embedded::{
     embedded_config, EMBEDDED_CANDIDATES, EMBEDDED_HEIGHT, EMBEDDED_MAX_POINTS, EMBEDDED_PYRAMID,
     EMBEDDED_WIDTH,
 };
-use slam_core::tracking::tracker::Clock;
 
 const PYR: usize = pyramid_storage_bytes(
     EMBEDDED_WIDTH,

@@ -15,7 +15,8 @@
 use fixed::types::I4F12;
 use micromath::F32Ext;
 
-use crate::image::ImageView;
+use crate::features::Keypoint;
+use crate::image::{FrameAccess, ImageView, Pyramid};
 
 /// Largest distance of a (rotated) pattern point from the keypoint, in pixels of its level.
 pub const BRIEF_RADIUS: usize = 13;
@@ -340,6 +341,29 @@ pub fn describe(img: &ImageView<'_>, x: usize, y: usize, angle: I4F12) -> Option
         *word = bits;
     }
     Some(Descriptor(d))
+}
+
+/// The descriptor of keypoint `k` on its own level of `pyramid` (its level-0 position mapped
+/// to the nearest pixel of that level), or `None` when the pattern does not fit there.
+pub fn describe_keypoint<F: FrameAccess>(
+    pyramid: &Pyramid<'_, F>,
+    k: &Keypoint,
+) -> Option<Descriptor> {
+    let level = usize::from(k.level);
+    let img = pyramid.level(level)?;
+    let (x, y) = pyramid.level_pixel(level, k.x, k.y)?;
+    describe(&img, x, y, k.angle)
+}
+
+/// Whether [`describe_keypoint`] gives a descriptor for `k` (its pattern fits in its level).
+pub fn keypoint_describable<F: FrameAccess>(pyramid: &Pyramid<'_, F>, k: &Keypoint) -> bool {
+    let level = usize::from(k.level);
+    let Some(img) = pyramid.level(level) else {
+        return false;
+    };
+    pyramid
+        .level_pixel(level, k.x, k.y)
+        .is_some_and(|(x, y)| pattern_fits(img.width(), img.height(), x, y))
 }
 
 /// Sum of the 3x3 box around `(x, y)` (caller guarantees it is inside), for

@@ -15,7 +15,7 @@ use crate::features::orientation::intensity_centroid_angle;
 use crate::features::shi_tomasi::min_eigenvalue;
 use crate::features::{Keypoint, KeypointBuffer};
 use crate::image::pyramid::to_level0;
-use crate::image::Pyramid;
+use crate::image::{FrameAccess, Pyramid};
 use crate::Error;
 
 /// Counts of one extraction.
@@ -65,9 +65,9 @@ impl<const C: usize> Extractor<C> {
     /// Extracts up to `cfg.max_features` keypoints from every level of `pyramid` into `out`
     /// (cleared first). `scratch` must hold [`extractor_scratch_bytes`] of level 0's width.
     /// Fails when `cfg.max_features` exceeds the capacity `N` of `out`.
-    pub fn extract<const N: usize>(
+    pub fn extract<F: FrameAccess, const N: usize>(
         &mut self,
-        pyramid: &Pyramid<'_>,
+        pyramid: &Pyramid<'_, F>,
         cfg: &ExtractorConfig,
         scratch: &mut [u8],
         out: &mut KeypointBuffer<N>,

@@ -26,7 +26,7 @@ use fixed::types::I16F16;
 use crate::config::{LkConfig, MAX_LK_WINDOW_RADIUS};
 use crate::geometry::Point2;
 use crate::image::pyramid::level_scale_q16;
-use crate::image::{ImageView, Pyramid};
+use crate::image::{FrameAccess, ImageView, Pyramid};
 use crate::Error;
 
 use super::lanes::{self, TEMPLATE_COLS};
@@ -337,9 +337,9 @@ fn track_level<const W: usize, const T: usize>(
 
 /// Tracks one point from `prev` to `next` starting at the level-0 estimate `guess`, without the
 /// forward-backward check.
-pub fn track_point(
-    prev: &Pyramid<'_>,
-    next: &Pyramid<'_>,
+pub fn track_point<F: FrameAccess>(
+    prev: &Pyramid<'_, F>,
+    next: &Pyramid<'_, F>,
     cfg: &LkConfig,
     point: Point2,
     guess: Point2,
@@ -408,9 +408,9 @@ pub fn track_point(
 /// passes the forward-backward check unless `cfg.forward_backward_px` is 0.
 ///
 /// Fails when `out` (or `guesses`) is shorter than `points`, or the pyramids differ in size.
-pub fn track_points(
-    prev: &Pyramid<'_>,
-    next: &Pyramid<'_>,
+pub fn track_points<F: FrameAccess>(
+    prev: &Pyramid<'_, F>,
+    next: &Pyramid<'_, F>,
     cfg: &LkConfig,
     points: &[Point2],
     guesses: Option<&[Point2]>,

@@ -14,6 +14,7 @@
 
 use nalgebra::{Matrix3, SMatrix, SymmetricEigen, Vector3};
 
+use crate::geometry::point::Point2;
 use crate::geometry::ransac::{hartley_normaliser, ransac_loop};
 use crate::geometry::RansacConfig;
 use crate::Error;
@@ -54,8 +55,8 @@ fn normaliser(pts: impl Iterator<Item = (f32, f32)> + Clone) -> Option<Matrix3<f
 /// Least-squares fundamental matrix from the correspondences `src[i] -> dst[i]` selected by
 /// `use_point` (at least 8), normalised 8-point algorithm with rank 2 enforced.
 pub fn fit_eight_point(
-    src: &[(f32, f32)],
-    dst: &[(f32, f32)],
+    src: &[Point2],
+    dst: &[Point2],
     use_point: impl Fn(usize) -> bool,
 ) -> Option<Fundamental> {
     let pairs = || {
@@ -63,7 +64,7 @@ pub fn fit_eight_point(
             .zip(dst)
             .enumerate()
             .filter(|(i, _)| use_point(*i))
-            .map(|(_, (a, b))| (*a, *b))
+            .map(|(_, (a, b))| (xy(a), xy(b)))
     };
     let t1 = normaliser(pairs().map(|(a, _)| a))?;
     let t2 = normaliser(pairs().map(|(_, b)| b))?;
@@ -127,16 +128,16 @@ pub fn fit_eight_point(
     (norm > 1e-20 && norm.is_finite()).then(|| Fundamental(full / norm))
 }
 
-fn score(
-    f: &Fundamental,
-    src: &[(f32, f32)],
-    dst: &[(f32, f32)],
-    t: f32,
-    mask: &mut [bool],
-) -> usize {
+/// A pixel as the `(x, y)` pair the floating-point fit works on.
+fn xy(p: &Point2) -> (f32, f32) {
+    let [x, y] = p.to_f32();
+    (x, y)
+}
+
+fn score(f: &Fundamental, src: &[Point2], dst: &[Point2], t: f32, mask: &mut [bool]) -> usize {
     let mut n = 0;
     for ((a, b), m) in src.iter().zip(dst).zip(mask.iter_mut()) {
-        *m = f.sampson(*a, *b).is_some_and(|d| d < t);
+        *m = f.sampson(xy(a), xy(b)).is_some_and(|d| d < t);
         n += usize::from(*m);
     }
     n
@@ -147,8 +148,8 @@ fn score(
 /// `inliers`; `Ok(None)` with fewer than 8 points or no model. Fails when `dst` or `inliers`
 /// is shorter than `src`.
 pub fn ransac_fundamental(
-    src: &[(f32, f32)],
-    dst: &[(f32, f32)],
+    src: &[Point2],
+    dst: &[Point2],
     cfg: &RansacConfig,
     inliers: &mut [bool],
 ) -> Result<Option<(Fundamental, usize)>, Error> {

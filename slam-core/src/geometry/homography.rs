@@ -16,6 +16,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::geometry::linalg::solve;
+use crate::geometry::point::Point2;
 use crate::geometry::ransac::{hartley_normaliser, ransac_loop};
 use crate::Error;
 
@@ -71,8 +72,8 @@ impl Default for RansacConfig {
 /// Least-squares homography with `h33 = 1` from the correspondences `src[i] -> dst[i]` selected
 /// by `use_point` (at least 4), after Hartley normalisation.
 pub fn fit_dlt(
-    src: &[(f32, f32)],
-    dst: &[(f32, f32)],
+    src: &[Point2],
+    dst: &[Point2],
     use_point: impl Fn(usize) -> bool,
 ) -> Option<Homography> {
     let pairs = || {
@@ -80,7 +81,7 @@ pub fn fit_dlt(
             .zip(dst)
             .enumerate()
             .filter(|(i, _)| use_point(*i))
-            .map(|(_, (a, b))| (*a, *b))
+            .map(|(_, (a, b))| (xy(a), xy(b)))
     };
     let (s1, c1x, c1y) = hartley_normaliser(pairs().map(|(a, _)| a))?;
     let (s2, c2x, c2y) = hartley_normaliser(pairs().map(|(_, b)| b))?;
@@ -136,23 +137,24 @@ fn mul3(a: &[[f32; 3]; 3], b: &[[f32; 3]; 3]) -> [[f32; 3]; 3] {
     m
 }
 
+/// A pixel as the `(x, y)` pair the floating-point fits work on.
+fn xy(p: &Point2) -> (f32, f32) {
+    let [x, y] = p.to_f32();
+    (x, y)
+}
+
 /// Twice the area of the triangle `a b c`.
 fn area2(a: (f32, f32), b: (f32, f32), c: (f32, f32)) -> f32 {
     ((b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0)).abs()
 }
 
 /// Number of points whose transfer error under `h` is below the threshold; marks them.
-fn score(
-    h: &Homography,
-    src: &[(f32, f32)],
-    dst: &[(f32, f32)],
-    t2: f32,
-    mask: &mut [bool],
-) -> usize {
+fn score(h: &Homography, src: &[Point2], dst: &[Point2], t2: f32, mask: &mut [bool]) -> usize {
     let mut n = 0;
     for ((s, d), m) in src.iter().zip(dst).zip(mask.iter_mut()) {
+        let d = xy(d);
         *m = h
-            .apply(*s)
+            .apply(xy(s))
             .is_some_and(|p| (p.0 - d.0) * (p.0 - d.0) + (p.1 - d.1) * (p.1 - d.1) < t2);
         n += usize::from(*m);
     }
@@ -165,8 +167,8 @@ fn score(
 ///
 /// Fails when `dst` or `inliers` is shorter than `src`.
 pub fn ransac_homography(
-    src: &[(f32, f32)],
-    dst: &[(f32, f32)],
+    src: &[Point2],
+    dst: &[Point2],
     cfg: &RansacConfig,
     inliers: &mut [bool],
 ) -> Result<Option<(Homography, usize)>, Error> {
@@ -183,8 +185,8 @@ pub fn ransac_homography(
     }
     let t2 = cfg.threshold_px * cfg.threshold_px;
     let hypothesis = |idx: &[usize; 4]| {
-        let p = |i: usize| src.get(idx[i]).copied().unwrap_or((0.0, 0.0));
-        let q = |i: usize| dst.get(idx[i]).copied().unwrap_or((0.0, 0.0));
+        let p = |i: usize| src.get(idx[i]).map_or((0.0, 0.0), xy);
+        let q = |i: usize| dst.get(idx[i]).map_or((0.0, 0.0), xy);
         let degenerate = (0..4).any(|skip| {
             let tri: [usize; 3] = match skip {
                 0 => [1, 2, 3],

@@ -7,6 +7,7 @@ pub mod linalg;
 pub mod p3p;
 pub mod pnp;
 pub mod point;
+pub mod random;
 pub mod ransac;
 pub mod se3;
 

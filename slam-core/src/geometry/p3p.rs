@@ -472,7 +472,7 @@ fn absolute_orientation(world: &[Vector3<f64>; 3], cam: &[Vector3<f64>; 3]) -> O
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::image::test_pattern::XorShift32;
+    use crate::geometry::random::XorShift32;
 
     fn uniform(rng: &mut XorShift32, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * (f64::from(rng.next_u32()) / f64::from(u32::MAX))

@@ -39,9 +39,10 @@
 use crate::geometry::camera::PinholeCamera;
 use crate::geometry::linalg::solve;
 use crate::geometry::p3p::p3p;
+use crate::geometry::point::Point2;
+use crate::geometry::random::XorShift32;
 use crate::geometry::ransac::{needed_iterations, sample_distinct};
 use crate::geometry::se3::Pose;
-use crate::image::test_pattern::XorShift32;
 use crate::Error;
 use nalgebra::{ComplexField, Vector3};
 
@@ -156,7 +157,7 @@ fn error_sq(pose: &Pose, camera: &PinholeCamera, world: [f32; 3], pixel: [f32; 2
 fn score(
     pose: &Pose,
     world: &[[f32; 3]],
-    pixels: &[[f32; 2]],
+    pixels: &[Point2],
     camera: &PinholeCamera,
     t2: f32,
     mask: &mut [bool],
@@ -164,7 +165,7 @@ fn score(
     let mut count = 0;
     let mut cost = 0f32;
     for ((w, p), m) in world.iter().zip(pixels).zip(mask.iter_mut()) {
-        match error_sq(pose, camera, *w, *p) {
+        match error_sq(pose, camera, *w, p.to_f32()) {
             Some(e2) if e2 < t2 => {
                 *m = true;
                 count += 1;
@@ -202,7 +203,7 @@ fn huber(e: f32, delta: f32) -> f32 {
 fn robust_cost(
     pose: &Pose,
     world: &[[f32; 3]],
-    pixels: &[[f32; 2]],
+    pixels: &[Point2],
     camera: &PinholeCamera,
     mask: &[bool],
     delta: f32,
@@ -212,7 +213,7 @@ fn robust_cost(
         if !*m {
             continue;
         }
-        let e = match error_sq(pose, camera, *w, *p) {
+        let e = match error_sq(pose, camera, *w, p.to_f32()) {
             Some(e2) => ComplexField::sqrt(e2),
             None => 1000.0,
         };
@@ -225,7 +226,7 @@ fn robust_cost(
 fn refine(
     mut pose: Pose,
     world: &[[f32; 3]],
-    pixels: &[[f32; 2]],
+    pixels: &[Point2],
     camera: &PinholeCamera,
     mask: &[bool],
     cfg: &PnpConfig,
@@ -248,8 +249,9 @@ fn refine(
             }
             let iz = 1.0 / z;
             let (xn, yn) = (x * iz, y * iz);
-            let ru = camera.fx * xn + camera.cx - p[0];
-            let rv = camera.fy * yn + camera.cy - p[1];
+            let [px, py] = p.to_f32();
+            let ru = camera.fx * xn + camera.cx - px;
+            let rv = camera.fy * yn + camera.cy - py;
             let e = ComplexField::sqrt(ru * ru + rv * rv);
             if !e.is_finite() {
                 continue;
@@ -333,7 +335,7 @@ fn refine(
 /// ([`PinholeCamera::is_valid`]) or `cfg` is out of range ([`PnpConfig::validate`]).
 pub fn solve_pnp_ransac(
     world: &[[f32; 3]],
-    pixels: &[[f32; 2]],
+    pixels: &[Point2],
     camera: &PinholeCamera,
     prior: Option<Pose>,
     cfg: &PnpConfig,
@@ -404,7 +406,10 @@ pub fn solve_pnp_ransac(
         let Some(idx) = sample_distinct::<4>(&mut rng, n) else {
             continue;
         };
-        let (Some(w), Some(p)) = (gather::<4, 3>(world, &idx), gather::<4, 2>(pixels, &idx)) else {
+        let (Some(w), Some(p)) = (
+            gather::<4, 3>(world, &idx),
+            gather_pixels::<4>(pixels, &idx),
+        ) else {
             continue;
         };
         let bearings = [
@@ -461,7 +466,7 @@ pub fn solve_pnp_ransac(
     let mut sum = 0f32;
     for ((w, p), m) in world.iter().zip(pixels).zip(inliers.iter()) {
         if *m {
-            sum += error_sq(&pose, camera, *w, *p).unwrap_or(0.0);
+            sum += error_sq(&pose, camera, *w, p.to_f32()).unwrap_or(0.0);
         }
     }
     let rms_px = ComplexField::sqrt(sum / count as f32);
@@ -475,6 +480,15 @@ pub fn solve_pnp_ransac(
 }
 
 /// The entries of `data` at `idx`, or `None` when an index is out of range.
+/// The pixels at `idx` as `f32` pairs; `None` when an index is out of range.
+fn gather_pixels<const K: usize>(data: &[Point2], idx: &[usize; K]) -> Option<[[f32; 2]; K]> {
+    let mut out = [[0f32; 2]; K];
+    for (o, &i) in out.iter_mut().zip(idx) {
+        *o = data.get(i)?.to_f32();
+    }
+    Some(out)
+}
+
 fn gather<const K: usize, const D: usize>(
     data: &[[f32; D]],
     idx: &[usize; K],
@@ -496,7 +510,7 @@ mod tests {
 
     struct Scene {
         world: Vec<[f32; 3]>,
-        pixels: Vec<[f32; 2]>,
+        pixels: Vec<Point2>,
         outlier: Vec<bool>,
         pose: Pose,
     }
@@ -560,7 +574,7 @@ mod tests {
                 ]
             };
             s.world.push(pw);
-            s.pixels.push(obs);
+            s.pixels.push(Point2::from_f32(obs[0], obs[1]));
             s.outlier.push(is_outlier);
         }
         s
@@ -707,7 +721,7 @@ mod tests {
         assert!(mask.iter().all(|m| !*m));
         // Every point the same: every sample is degenerate.
         let world = [[0.1f32, 0.2, 2.0]; 50];
-        let pixels = [[300.0f32, 200.0]; 50];
+        let pixels = [Point2::from_f32(300.0, 200.0); 50];
         let r = solve_pnp_ransac(&world, &pixels, &CAM, None, &cfg, &mut mask).unwrap();
         assert!(r.is_none());
     }
@@ -771,11 +785,12 @@ mod tests {
     }
 
     #[test]
-    fn non_finite_correspondences_are_outliers() {
+    fn non_finite_and_far_correspondences_are_outliers() {
         let mut s = scene(8, 200, 0.5, 0.2);
         for i in (0..200).step_by(10) {
             s.world[i][i % 3] = f32::NAN;
-            s.pixels[i + 5][0] = f32::INFINITY;
+            // The farthest a pixel can be (a fixed-point pixel is never infinite).
+            s.pixels[i + 5].x = fixed::types::I16F16::MAX;
         }
         let bad_prior = Pose::new(s.pose.rotation, Vector3::new(f32::NAN, 0.0, 0.0));
         let (r, mask) = run(&s, Some(bad_prior), &PnpConfig::default());

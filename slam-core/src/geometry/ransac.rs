@@ -6,8 +6,8 @@
 //! no_std targets), not micromath's fast approximations: micromath's `ln(0.9375)` is far
 //! enough off to stop RANSAC after 40 samples where 72 are needed.
 
+use crate::geometry::random::XorShift32;
 use crate::geometry::RansacConfig;
-use crate::image::test_pattern::XorShift32;
 
 /// `K` distinct indices below `n`, drawn from `rng` (at most `16 K` draws); `None` when
 /// `n < K` or the draws keep repeating.

@@ -249,7 +249,7 @@ impl Pose {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::image::test_pattern::XorShift32;
+    use crate::geometry::random::XorShift32;
 
     fn uniform(rng: &mut XorShift32, lo: f32, hi: f32) -> f32 {
         lo + (hi - lo) * (rng.next_u32() as f32 / u32::MAX as f32)

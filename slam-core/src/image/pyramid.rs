@@ -29,11 +29,13 @@
 //! (`2 * width_0` bytes) when there is more than one level. Level 0 is copied in, so the
 //! pyramid does not borrow the frame.
 //!
-//! A pyramid made with [`Pyramid::new_in_place`] instead borrows level 0: it is the frame
-//! itself (for example a camera's DMA buffer or a recording in flash), which must then live as
-//! long as the pyramid's storage; the storage holds levels 1 and up
-//! ([`pyramid_storage_bytes_in_place`], a frame's bytes fewer). It is filled with
-//! [`Pyramid::rebuild_in_place`].
+//! A `Pyramid<'s, InPlace>` instead borrows level 0: it is the frame itself (for example a
+//! camera's DMA buffer or a recording in flash), which must then live as long as the
+//! pyramid's storage; the storage holds levels 1 and up ([`pyramid_storage_bytes_in_place`], a
+//! frame's bytes fewer). Which of the two a pyramid is, is its type ([`FrameAccess`]): each
+//! kind's `rebuild` takes the frame the way it holds it.
+
+use core::marker::PhantomData;
 
 use fixed::types::{I16F16, U16F16};
 
@@ -128,8 +130,9 @@ pub const fn pyramid_storage_bytes(
     total
 }
 
-/// Bytes of caller storage that a pyramid made with [`Pyramid::new_in_place`] needs: that of
-/// [`pyramid_storage_bytes`] without level 0. Returns 0 for a configuration it rejects.
+/// Bytes of caller storage that a pyramid reading its frames in place
+/// (`Pyramid<'_, InPlace>`) needs: that of [`pyramid_storage_bytes`] without level 0. Returns
+/// 0 for a configuration it rejects.
 pub const fn pyramid_storage_bytes_in_place(
     width: usize,
     height: usize,
@@ -144,22 +147,55 @@ pub const fn pyramid_storage_bytes_in_place(
     }
 }
 
-/// An image pyramid whose levels live in storage the caller owns (level 0 too, unless it is
-/// borrowed from the frame: [`Pyramid::new_in_place`]).
+mod sealed {
+    pub trait Sealed {}
+}
+
+/// How a pyramid, and the tracker that owns two of them, holds level 0: [`Copied`] into its
+/// own storage, or the frame itself, borrowed [`InPlace`]. The choice is a type, so that a
+/// frame of the wrong kind is a compile error, not a run-time one. Implemented by those two
+/// types only.
+pub trait FrameAccess: sealed::Sealed {
+    /// Whether level 0 lives in the pyramid's storage.
+    const STORES_LEVEL0: bool;
+}
+
+/// Frames are copied into level 0 of the pyramid's storage; the frame may be dropped or
+/// overwritten as soon as [`Pyramid::rebuild`] returns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Copied {}
+
+/// Level 0 is the frame itself, borrowed for the pyramid's lifetime (a camera's DMA buffer, a
+/// recording in flash): a frame's bytes less storage, no copy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum InPlace {}
+
+impl sealed::Sealed for Copied {}
+impl sealed::Sealed for InPlace {}
+impl FrameAccess for Copied {
+    const STORES_LEVEL0: bool = true;
+}
+impl FrameAccess for InPlace {
+    const STORES_LEVEL0: bool = false;
+}
+
+/// An image pyramid whose levels live in storage the caller owns. `F` says how level 0 is
+/// held: [`Copied`] (the default) into that storage, or [`InPlace`], borrowed from the frame.
 #[derive(Debug)]
-pub struct Pyramid<'s> {
+pub struct Pyramid<'s, F: FrameAccess = Copied> {
     storage: &'s mut [u8],
-    /// `Some(frame)` for a pyramid that borrows level 0 (after its first rebuild).
+    /// The frame, for a pyramid that borrows level 0 (after its first rebuild).
     level0: Option<ImageView<'s>>,
-    /// Whether level 0 is borrowed instead of stored.
-    in_place: bool,
     levels: usize,
     scale: U16F16,
     sizes: [(usize, usize); MAX_PYRAMID_LEVELS],
     offsets: [usize; MAX_PYRAMID_LEVELS],
+    access: PhantomData<F>,
 }
 
-impl<'s> Pyramid<'s> {
+impl<'s> Pyramid<'s, Copied> {
     /// Checks `config`, carves the levels out of `storage` and builds them from `src`.
     ///
     /// `storage` must hold at least
@@ -170,35 +206,60 @@ impl<'s> Pyramid<'s> {
         storage: &'s mut [u8],
     ) -> Result<Self, Error> {
         // Every level is overwritten by rebuild(), so the storage is not zeroed first.
-        let mut p = Self::carve(src.width(), src.height(), config, storage, false)?;
+        let mut p = Self::carve(src.width(), src.height(), config, storage)?;
         p.rebuild(src)?;
         Ok(p)
     }
 
-    /// Carves an empty (all-zero) pyramid for `width x height` frames out of `storage`; fill it
-    /// with [`Pyramid::rebuild`].
+    /// Rebuilds every level from a new frame of the size this pyramid was made for, copying
+    /// it into level 0.
+    pub fn rebuild(&mut self, src: &ImageView<'_>) -> Result<(), Error> {
+        if (src.width(), src.height()) != self.sizes[0] {
+            return Err(Error::SizeMismatch);
+        }
+        let (w, h) = self.sizes[0];
+        let dst = self.storage.get_mut(..w * h).ok_or(Error::SizeMismatch)?;
+        ImageViewMut::packed(dst, w, h)?.copy_from(src)?;
+        self.rebuild_upper(None)
+    }
+}
+
+impl<'s> Pyramid<'s, InPlace> {
+    /// Rebuilds the pyramid on a new frame, which becomes level 0 (borrowed, not copied);
+    /// levels 1 and up are computed from it exactly as [`Pyramid::rebuild`] of a copying
+    /// pyramid computes them. Fails on a frame of another size.
+    pub fn rebuild(&mut self, src: ImageView<'s>) -> Result<(), Error> {
+        if (src.width(), src.height()) != self.sizes[0] {
+            return Err(Error::SizeMismatch);
+        }
+        self.rebuild_upper(Some(&src))?;
+        self.level0 = Some(src);
+        Ok(())
+    }
+}
+
+impl<'s, F: FrameAccess> Pyramid<'s, F> {
+    /// Bytes of storage a pyramid of this kind needs for `width x height` frames:
+    /// [`pyramid_storage_bytes`] when it copies level 0, [`pyramid_storage_bytes_in_place`]
+    /// when it borrows it. 0 for a configuration [`Pyramid::new`] rejects.
+    pub const fn storage_bytes(width: usize, height: usize, config: &PyramidConfig) -> usize {
+        if F::STORES_LEVEL0 {
+            pyramid_storage_bytes(width, height, config.levels, config.scale)
+        } else {
+            pyramid_storage_bytes_in_place(width, height, config.levels, config.scale)
+        }
+    }
+
+    /// Carves an empty (all-zero) pyramid for `width x height` frames out of `storage` (at
+    /// least [`Pyramid::storage_bytes`]); fill it with `rebuild`. Until then every stored
+    /// level reads as zeros, and a borrowed level 0 is absent.
     pub fn new(
         width: usize,
         height: usize,
         config: &PyramidConfig,
         storage: &'s mut [u8],
     ) -> Result<Self, Error> {
-        let p = Self::carve(width, height, config, storage, false)?;
-        p.storage.fill(0);
-        Ok(p)
-    }
-
-    /// Carves a pyramid for `width x height` frames whose level 0 will be the frame itself,
-    /// borrowed for `'s`, out of `storage` (at least [`pyramid_storage_bytes_in_place`]
-    /// bytes); fill it with [`Pyramid::rebuild_in_place`]. Until then every level reads as
-    /// zeros and level 0 is absent.
-    pub fn new_in_place(
-        width: usize,
-        height: usize,
-        config: &PyramidConfig,
-        storage: &'s mut [u8],
-    ) -> Result<Self, Error> {
-        let p = Self::carve(width, height, config, storage, true)?;
+        let p = Self::carve(width, height, config, storage)?;
         p.storage.fill(0);
         Ok(p)
     }
@@ -210,7 +271,6 @@ impl<'s> Pyramid<'s> {
         height: usize,
         config: &PyramidConfig,
         storage: &'s mut [u8],
-        in_place: bool,
     ) -> Result<Self, Error> {
         if width == 0 || height == 0 || width > MAX_IMAGE_DIM || height > MAX_IMAGE_DIM {
             return Err(Error::BadDimensions { width, height });
@@ -223,11 +283,7 @@ impl<'s> Pyramid<'s> {
         if config.scale < MIN_PYRAMID_SCALE || config.scale > MAX_PYRAMID_SCALE {
             return Err(Error::BadScale);
         }
-        let needed = if in_place {
-            pyramid_storage_bytes_in_place(width, height, config.levels, config.scale)
-        } else {
-            pyramid_storage_bytes(width, height, config.levels, config.scale)
-        };
+        let needed = Self::storage_bytes(width, height, config);
         if storage.len() < needed {
             return Err(Error::BufferTooSmall {
                 needed,
@@ -245,70 +301,26 @@ impl<'s> Pyramid<'s> {
         {
             *size = level_size(width, height, config.scale, l);
             *off = offset;
-            if !(in_place && l == 0) {
+            if F::STORES_LEVEL0 || l > 0 {
                 offset += size.0 * size.1;
             }
         }
         Ok(Self {
             storage,
             level0: None,
-            in_place,
             levels: config.levels,
             scale: config.scale,
             sizes,
             offsets,
+            access: PhantomData,
         })
     }
 
-    /// Rebuilds every level from a new frame of the size this pyramid was made for. Fails on
-    /// a pyramid made with [`Pyramid::new_in_place`] (use [`Pyramid::rebuild_in_place`]).
-    pub fn rebuild(&mut self, src: &ImageView<'_>) -> Result<(), Error> {
-        if (src.width(), src.height()) != self.sizes[0] {
-            return Err(Error::SizeMismatch);
-        }
-        if self.in_place {
-            return Err(Error::BadParameter(
-                "pyramid borrows level 0: rebuild it with rebuild_in_place",
-            ));
-        }
-        let levels_end = self.offsets[self.levels - 1]
-            + self.sizes[self.levels - 1].0 * self.sizes[self.levels - 1].1;
-        let (level_bytes, row) = self.storage.split_at_mut(levels_end);
-        {
-            let (w, h) = self.sizes[0];
-            let dst = level_bytes.get_mut(..w * h).ok_or(Error::SizeMismatch)?;
-            ImageViewMut::packed(dst, w, h)?.copy_from(src)?;
-        }
-        for l in 1..self.levels {
-            let (head, tail) = level_bytes.split_at_mut(self.offsets[l]);
-            let (sw, sh) = self.sizes[l - 1];
-            let (dw, dh) = self.sizes[l];
-            let src_bytes = head
-                .get(self.offsets[l - 1]..self.offsets[l - 1] + sw * sh)
-                .ok_or(Error::SizeMismatch)?;
-            let dst_bytes = tail.get_mut(..dw * dh).ok_or(Error::SizeMismatch)?;
-            let srcv = ImageView::packed(src_bytes, sw, sh)?;
-            let mut dstv = ImageViewMut::packed(dst_bytes, dw, dh)?;
-            downsample(&srcv, &mut dstv, self.scale, row);
-        }
-        Ok(())
-    }
-
-    /// Rebuilds a pyramid made with [`Pyramid::new_in_place`] on a new frame, which becomes
-    /// level 0 (borrowed, not copied); levels 1 and up are computed from it exactly as
-    /// [`Pyramid::rebuild`] computes them. Fails on a frame of another size or on a pyramid
-    /// that stores level 0.
-    pub fn rebuild_in_place(&mut self, src: ImageView<'s>) -> Result<(), Error> {
-        if (src.width(), src.height()) != self.sizes[0] {
-            return Err(Error::SizeMismatch);
-        }
-        if !self.in_place {
-            return Err(Error::BadParameter(
-                "pyramid stores level 0: rebuild it with rebuild",
-            ));
-        }
+    /// Computes levels 1 and up, level 1 from `level0` when level 0 is borrowed (`Some`) or
+    /// from the stored level 0 (`None`).
+    fn rebuild_upper(&mut self, level0: Option<&ImageView<'_>>) -> Result<(), Error> {
         let last = self.levels - 1;
-        let levels_end = if last == 0 {
+        let levels_end = if last == 0 && !F::STORES_LEVEL0 {
             0
         } else {
             self.offsets[last] + self.sizes[last].0 * self.sizes[last].1
@@ -319,21 +331,20 @@ impl<'s> Pyramid<'s> {
             let (dw, dh) = self.sizes[l];
             let dst_bytes = tail.get_mut(..dw * dh).ok_or(Error::SizeMismatch)?;
             let mut dstv = ImageViewMut::packed(dst_bytes, dw, dh)?;
-            if l == 1 {
-                downsample(&src, &mut dstv, self.scale, row);
-            } else {
-                let (sw, sh) = self.sizes[l - 1];
-                let src_bytes = head
-                    .get(self.offsets[l - 1]..self.offsets[l - 1] + sw * sh)
-                    .ok_or(Error::SizeMismatch)?;
-                let srcv = ImageView::packed(src_bytes, sw, sh)?;
-                downsample(&srcv, &mut dstv, self.scale, row);
+            match (l, level0) {
+                (1, Some(src)) => downsample(src, &mut dstv, self.scale, row),
+                _ => {
+                    let (sw, sh) = self.sizes[l - 1];
+                    let src_bytes = head
+                        .get(self.offsets[l - 1]..self.offsets[l - 1] + sw * sh)
+                        .ok_or(Error::SizeMismatch)?;
+                    let srcv = ImageView::packed(src_bytes, sw, sh)?;
+                    downsample(&srcv, &mut dstv, self.scale, row);
+                }
             }
         }
-        self.level0 = Some(src);
         Ok(())
     }
-
     /// Number of levels.
     pub fn levels(&self) -> usize {
         self.levels
@@ -349,7 +360,7 @@ impl<'s> Pyramid<'s> {
         if l >= self.levels {
             return None;
         }
-        if self.in_place && l == 0 {
+        if !F::STORES_LEVEL0 && l == 0 {
             return self.level0;
         }
         let (w, h) = self.sizes[l];
@@ -367,6 +378,19 @@ impl<'s> Pyramid<'s> {
     /// centres: `x0 = (x + 0.5) / s^l - 0.5`.
     pub fn to_level0(&self, l: usize, x: usize, y: usize) -> (I16F16, I16F16) {
         to_level0(self.scale, l, x, y)
+    }
+
+    /// The nearest integer pixel of level `l` to the level-0 position `(x, y)`: the inverse of
+    /// [`Pyramid::to_level0`], `x_l = (x + 0.5) s^l - 0.5` rounded half up. `None` for a
+    /// position left of or above the image. The result may lie past the right or bottom edge;
+    /// the caller's image access checks it.
+    pub fn level_pixel(&self, l: usize, x: I16F16, y: I16F16) -> Option<(usize, usize)> {
+        let s = i64::from(level_scale_q16(self.scale, l));
+        let f = |v: I16F16| -> Option<usize> {
+            let q = (((i64::from(v.to_bits()) + 32_768) * s) >> 16) - 32_768;
+            usize::try_from((q + 32_768) >> 16).ok()
+        };
+        Some((f(x)?, f(y)?))
     }
 }
 
@@ -578,7 +602,7 @@ fn downsample_121_with<const WEIGHTED_COLUMNS: bool>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::image::test_pattern;
+    use crate::conformance::test_pattern;
 
     #[test]
     fn level_sizes_round_half_up() {
@@ -698,7 +722,7 @@ mod tests {
     }
 
     /// A pyramid that borrows level 0 has the same levels as one that copies it, from a strided
-    /// frame too, in a frame's bytes less storage; each kind refuses the other's rebuild.
+    /// frame too, in a frame's bytes less storage.
     #[test]
     fn in_place_level_0_matches_the_copy() {
         let (w, h, stride) = (160, 120, 170);
@@ -720,15 +744,9 @@ mod tests {
             let mut a = vec![0u8; full];
             let mut b = vec![0u8; part];
             let copy = Pyramid::build(&view, &cfg, &mut a).unwrap();
-            let mut borrowed = Pyramid::new_in_place(w, h, &cfg, &mut b).unwrap();
+            let mut borrowed = Pyramid::<InPlace>::new(w, h, &cfg, &mut b).unwrap();
             assert!(borrowed.level(0).is_none());
-            assert_eq!(
-                borrowed.rebuild(&view),
-                Err(Error::BadParameter(
-                    "pyramid borrows level 0: rebuild it with rebuild_in_place",
-                ))
-            );
-            borrowed.rebuild_in_place(view).unwrap();
+            borrowed.rebuild(view).unwrap();
             for l in 0..levels {
                 let (x, y) = (copy.level(l).unwrap(), borrowed.level(l).unwrap());
                 assert_eq!((x.width(), x.height()), (y.width(), y.height()));
@@ -737,15 +755,12 @@ mod tests {
                 }
             }
             assert!(borrowed
-                .rebuild_in_place(ImageView::new(&frame, w - 1, h, stride).unwrap())
+                .rebuild(ImageView::new(&frame, w - 1, h, stride).unwrap())
                 .is_err());
         }
-        let mut c = vec![0u8; pyramid_storage_bytes(w, h, 4, PyramidConfig::default().scale)];
-        let mut copy = Pyramid::new(w, h, &PyramidConfig::default(), &mut c).unwrap();
-        assert!(copy.rebuild_in_place(view).is_err());
         let small = pyramid_storage_bytes_in_place(w, h, 4, PyramidConfig::default().scale) - 1;
         let mut d = vec![0u8; small];
-        assert!(Pyramid::new_in_place(w, h, &PyramidConfig::default(), &mut d).is_err());
+        assert!(Pyramid::<InPlace>::new(w, h, &PyramidConfig::default(), &mut d).is_err());
     }
 
     #[test]

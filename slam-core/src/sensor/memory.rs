@@ -27,12 +27,13 @@
 //! [`MemorySource::raw`] reads headerless data instead: frames of `w*h` gray bytes (then
 //! `2*w*h` depth bytes) back to back, timestamps made from a fixed frame period.
 //!
-//! Depth is copied out (a `&[u8]` cannot be viewed as `&[u16]` without `unsafe`), but the gray
-//! image of a frame can be used in place, without a copy: [`MemorySource::gray_view`].
+//! [`FrameSource::next_frame`] copies a frame into the caller's buffers; as a
+//! [`LendingFrameSource`] the source lends it where it lies instead, the gray bytes as an
+//! [`ImageView`] and the little-endian depth pairs as a [`DepthView`], without a copy.
 
 use crate::config::MAX_IMAGE_DIM;
-use crate::image::{DepthView, ImageView};
-use crate::sensor::{check_len, Buffer, DepthFormat, FrameInfo, FrameSource};
+use crate::image::{DepthView, Frame, ImageView};
+use crate::sensor::{check_len, Buffer, DepthFormat, FrameInfo, FrameSource, LendingFrameSource};
 
 /// The magic bytes at the start of a recording.
 pub const MAGIC: [u8; 4] = *b"SLMR";
@@ -365,47 +366,6 @@ impl<'a> MemorySource<'a> {
         .ok()
     }
 
-    /// The next frame with both its gray image and its depth viewed in the recording, without
-    /// any copy: with the recording in flash the tracker needs no frame buffers in RAM at all.
-    /// `Ok(None)` at the end of the recording.
-    pub fn next_frame_views(
-        &mut self,
-    ) -> Result<Option<(FrameInfo, ImageView<'a>, Option<DepthView<'a>>)>, MemoryError> {
-        let i = self.next;
-        let Some(info) = self.advance(None, None)? else {
-            return Ok(None);
-        };
-        let Some(gray) = self.gray_view(i) else {
-            return Ok(None);
-        };
-        let depth = self.depth_view(i);
-        Ok(Some((
-            FrameInfo {
-                depth: depth.and(self.depth),
-                ..info
-            },
-            gray,
-            depth,
-        )))
-    }
-
-    /// Like [`FrameSource::next_frame`], but the gray image is returned as a view of the
-    /// recording itself instead of being copied: with the recording in flash this saves the
-    /// RAM of a gray buffer (75 KiB at 320x240). Depth, when asked for, is still copied.
-    pub fn next_frame_in_place(
-        &mut self,
-        depth: Option<&mut [u16]>,
-    ) -> Result<Option<(FrameInfo, ImageView<'a>)>, MemoryError> {
-        let i = self.next;
-        let Some(info) = self.advance(None, depth)? else {
-            return Ok(None);
-        };
-        match self.gray_view(i) {
-            Some(view) => Ok(Some((info, view))),
-            None => Ok(None),
-        }
-    }
-
     /// Delivers frame `self.next`, copying the gray image when `gray` is given.
     fn advance(
         &mut self,
@@ -469,6 +429,26 @@ impl defmt::Format for MemorySource<'_> {
             self.frame_count,
             self.depth
         );
+    }
+}
+
+/// Frames are lent from the recording itself, gray and depth, without any copy: with the
+/// recording in flash the tracker needs no frame buffers in RAM at all.
+impl<'a> LendingFrameSource<'a> for MemorySource<'a> {
+    fn lend_frame(&mut self) -> Result<Option<(FrameInfo, Frame<'a>)>, MemoryError> {
+        let i = self.next;
+        let Some(info) = self.advance(None, None)? else {
+            return Ok(None);
+        };
+        let Some(gray) = self.gray_view(i) else {
+            return Ok(None);
+        };
+        let depth = self.depth_view(i);
+        let info = FrameInfo {
+            depth: depth.and(self.depth),
+            ..info
+        };
+        Ok(Some((info, Frame::new(gray, depth))))
     }
 }
 
@@ -553,15 +533,10 @@ mod tests {
         }
         assert_eq!(s.next_frame(&mut gray, Some(&mut depth)), Ok(None));
         s.rewind();
-        // In place: the gray view borrows the recording.
-        let (info, view) = s.next_frame_in_place(Some(&mut depth)).unwrap().unwrap();
-        assert_eq!((info.sequence, view.data()), (0, &v[32..38]));
-        assert_eq!(depth, [1000; 6]);
-        // Both in place: the same pixels and depth values, no buffers.
-        s.rewind();
-        let (info, view, d) = s.next_frame_views().unwrap().unwrap();
-        assert_eq!((info.sequence, view.data()), (0, &v[32..38]));
-        let d = d.unwrap();
+        // Lent in place: the same pixels and depth values, viewed in the recording.
+        let (info, frame) = s.lend_frame().unwrap().unwrap();
+        assert_eq!((info.sequence, frame.gray.data()), (0, &v[32..38]));
+        let d = frame.depth.unwrap();
         assert_eq!(
             info.depth.map(|f| f.units_per_metre),
             Some(d.units_per_metre())

@@ -2,10 +2,14 @@
 //!
 //! A board port implements one trait, [`FrameSource`]: it writes the next grayscale frame (and,
 //! for RGB-D sensors, its depth) into buffers that the caller owns and says what it wrote in a
-//! [`FrameInfo`]. The caller wraps the buffers as [`ImageView`] and [`DepthView`]
-//! ([`FrameInfo::gray_view`], [`FrameInfo::depth_view`]) and hands them to
-//! [`crate::tracking::tracker::Tracker::process`]. Nothing here allocates; a source keeps at
-//! most a small fixed scratch buffer on the stack.
+//! [`FrameInfo`]. The caller wraps the buffers as a [`Frame`] ([`FrameInfo::frame`]) and hands
+//! it to the tracker ([`crate::tracking::Tracker`]). A source whose frames stay in memory for
+//! as long as the tracker may read them (a recording in flash, a ring of DMA buffers) also
+//! implements [`LendingFrameSource`] and lends them without a copy, for a tracker that reads
+//! frames in place. Nothing here allocates; a source keeps at most a small fixed scratch
+//! buffer on the stack.
+//!
+//! The board's other service to the tracker, its [`Clock`], is here too.
 //!
 //! Two sources come with the core:
 //!
@@ -32,9 +36,12 @@
 //! ```
 
 pub mod arducam;
+pub mod clock;
 pub mod memory;
 
-use crate::image::{DepthView, ImageView};
+pub use clock::{Clock, NoClock};
+
+use crate::image::{DepthView, Frame, ImageView};
 use crate::Error;
 
 /// How the raw depth values of a frame convert to metres (see [`DepthView`]).
@@ -92,6 +99,12 @@ impl FrameInfo {
             .map(Some),
         }
     }
+
+    /// The frame in `gray` and `depth` (the buffers given to [`FrameSource::next_frame`]):
+    /// [`Self::gray_view`] and [`Self::depth_view`] together.
+    pub fn frame<'a>(&self, gray: &'a [u8], depth: &'a [u16]) -> Result<Frame<'a>, Error> {
+        Ok(Frame::new(self.gray_view(gray)?, self.depth_view(depth)?))
+    }
 }
 
 /// Which caller buffer a size error is about.
@@ -131,6 +144,16 @@ pub trait FrameSource {
         gray: &mut [u8],
         depth: Option<&mut [u16]>,
     ) -> Result<Option<FrameInfo>, Self::Error>;
+}
+
+/// A source that lends its frames where they lie instead of copying them: each lent frame
+/// stays valid and unchanged for `'a`, so a tracker that reads frames in place
+/// ([`crate::image::InPlace`]) can keep it as its previous frame. A recording in memory is
+/// one ([`memory::MemorySource`]); a camera driver with a ring of DMA buffers can be one.
+pub trait LendingFrameSource<'a>: FrameSource {
+    /// The next frame, in place, with what the source knows of it; `Ok(None)` when a finite
+    /// source has no frame left.
+    fn lend_frame(&mut self) -> Result<Option<(FrameInfo, Frame<'a>)>, Self::Error>;
 }
 
 /// Checks that a buffer of `given` elements holds `width * height` of them.

@@ -1,13 +1,17 @@
-//! Orientation culling of tracked points.
+//! Stage 3 of an ordinary frame, orientation culling: a point's intensity-centroid angle is
+//! recomputed where the flow put it, and the point is dropped when the angle moved too far
+//! from the keyframe's: it slid onto a different structure, or it is a mismatch.
 //!
-//! A point's intensity-centroid angle is recomputed where it was tracked to. Angles are put in
-//! [`ORIENTATION_BINS`] bins of 30 degrees; a point is kept when its new bin is within
-//! `max_bin_distance` bins (cyclically) of its reference bin, i.e. when it falls in its own bin
-//! or one of the neighbouring bins on either side. With the default of 2 that drops points
-//! whose angle changed by more than about 60 degrees: a point that slid onto a different
-//! structure, or a mismatch.
+//! Angles are put in [`ORIENTATION_BINS`] bins of 30 degrees; a point is kept when its new bin
+//! is within `max_bin_distance` bins (cyclically) of its reference bin. With the default of 2
+//! that drops points whose angle changed by more than about 60 degrees.
 
 use fixed::types::I4F12;
+
+use crate::features::orientation::intensity_centroid_angle;
+use crate::image::{FrameAccess, Pyramid};
+use crate::tracking::correspondence::CorrespondenceSet;
+use crate::tracking::keyframe::Keyframe;
 
 /// Number of orientation bins (30 degrees each).
 pub const ORIENTATION_BINS: u8 = 12;
@@ -40,6 +44,34 @@ pub fn bin_distance(a: u8, b: u8) -> u8 {
 /// Whether a point whose angle went from `reference` to `current` passes the culling.
 pub fn orientation_consistent(reference: I4F12, current: I4F12, max_bin_distance: u8) -> bool {
     bin_distance(orientation_bin(reference), orientation_bin(current)) <= max_bin_distance
+}
+
+/// Keeps the points whose angle in `current` (the frame's pyramid) is consistent with their
+/// keyframe angle; returns how many are left. The angle is measured on the level the keyframe
+/// detected the point on, over a disc of `radius_px` pixels of that level; a point whose disc
+/// leaves the image is dropped.
+pub fn cull_by_orientation<F: FrameAccess, const N: usize>(
+    current: &Pyramid<'_, F>,
+    keyframe: &Keyframe<N>,
+    radius_px: usize,
+    max_bin_distance: u8,
+    set: &mut CorrespondenceSet<N>,
+) -> usize {
+    let (c, status) = set.columns_mut();
+    for ((&landmark, px), s) in c.landmark.iter().zip(c.current_px).zip(status.iter_mut()) {
+        *s = keyframe
+            .points
+            .get(usize::from(landmark))
+            .and_then(|mp| {
+                let level = usize::from(mp.level);
+                let img = current.level(level)?;
+                let (x, y) = current.level_pixel(level, px.x, px.y)?;
+                let angle = intensity_centroid_angle(&img, x, y, radius_px)?;
+                Some(orientation_consistent(mp.angle, angle, max_bin_distance))
+            })
+            .unwrap_or(false);
+    }
+    set.retain_passed()
 }
 
 #[cfg(test)]

@@ -1,9 +1,14 @@
 //! RANSAC fundamental matrix against ground truth: a general 3-D scene (depths 1-6 m) seen
 //! from two poses, with pixel noise and a known set of gross outliers.
 
-use slam::slam_core::geometry::fundamental::{fit_eight_point, ransac_fundamental};
-use slam::slam_core::geometry::RansacConfig;
-use slam::slam_core::image::test_pattern::XorShift32;
+use slam_core::geometry::fundamental::{fit_eight_point, ransac_fundamental};
+use slam_core::geometry::random::XorShift32;
+use slam_core::geometry::{Point2, RansacConfig};
+
+/// A pixel of the fits' fixed-point type.
+fn pt(p: (f32, f32)) -> Point2 {
+    Point2::from_f32(p.0, p.1)
+}
 
 fn uniform(rng: &mut XorShift32, lo: f32, hi: f32) -> f32 {
     lo + (hi - lo) * (rng.next_u32() as f32 / u32::MAX as f32)
@@ -51,8 +56,8 @@ fn ransac_recovers_the_epipolar_geometry() {
                     b.1 + uniform(&mut rng, -0.3, 0.3),
                 )
             };
-            src.push(a);
-            dst.push(b);
+            src.push(pt(a));
+            dst.push(pt(b));
             truth.push(!outlier);
         }
         let mut mask = vec![false; src.len()];
@@ -91,7 +96,7 @@ fn ransac_recovers_the_epipolar_geometry() {
 
 #[test]
 fn degenerate_and_short_inputs() {
-    let pts: Vec<(f32, f32)> = (0..6).map(|i| (i as f32, 2.0 * i as f32)).collect();
+    let pts: Vec<Point2> = (0..6).map(|i| pt((i as f32, 2.0 * i as f32))).collect();
     assert!(fit_eight_point(&pts, &pts, |_| true).is_none());
     let mut mask = vec![false; 6];
     assert!(

@@ -3,10 +3,10 @@
 //! hundredths of a pixel, and bad cases must end in the documented statuses.
 
 use fixed::types::I16F16;
-use slam::slam_core::config::{LkConfig, PyramidConfig};
-use slam::slam_core::flow::{track_points, TrackStatus, TrackedPoint};
-use slam::slam_core::geometry::Point2;
-use slam::slam_core::image::{pyramid_storage_bytes, ImageView, Pyramid};
+use slam_core::config::{LkConfig, PyramidConfig};
+use slam_core::flow::{track_points, TrackStatus, TrackedPoint};
+use slam_core::geometry::Point2;
+use slam_core::image::{pyramid_storage_bytes, ImageView, Pyramid};
 
 /// A smooth random texture: a sum of oriented sinusoids with fixed random phases.
 fn texture(x: f64, y: f64) -> f64 {

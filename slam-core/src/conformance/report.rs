@@ -14,8 +14,9 @@
 
 use core::fmt;
 
+use crate::conformance::checksum::FrameChecksums;
 use crate::geometry::se3::log_so3;
-use crate::tracking::tracker::{FrameChecksums, FrameOutput, StageCounts, TrackingState};
+use crate::tracking::{FrameOutput, StageCounts};
 
 /// A frame's output and checksums, formatted as one line.
 #[derive(Debug, Clone, Copy)]
@@ -29,16 +30,6 @@ pub struct FrameReport<'a> {
     pub checksums: FrameChecksums,
 }
 
-/// The state's name as printed.
-pub fn state_name(s: TrackingState) -> &'static str {
-    match s {
-        TrackingState::Initialising => "Initialising",
-        TrackingState::Tracking => "Tracking",
-        TrackingState::Lost => "Lost",
-        TrackingState::Relocalised => "Relocalised",
-    }
-}
-
 impl fmt::Display for FrameReport<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let o = self.output;
@@ -46,7 +37,7 @@ impl fmt::Display for FrameReport<'_> {
             f,
             "frame={} state={} keyframe={} pose=",
             self.index,
-            state_name(o.state),
+            o.state.name(),
             u8::from(o.keyframe)
         )?;
         match &o.world_from_camera {

@@ -6,8 +6,8 @@
 //! symmetry axis. Rotating the pattern by `theta` rotates its intensity centroid by `theta`;
 //! the measured angle minus the angle at 0 degrees must equal `theta`.
 
-use slam::slam_core::features::orientation::intensity_centroid_angle;
-use slam::slam_core::image::ImageView;
+use slam_core::features::orientation::intensity_centroid_angle;
+use slam_core::image::ImageView;
 
 fn pattern(u: f64, v: f64) -> f64 {
     let blob = |cu: f64, cv: f64, s: f64, a: f64| {

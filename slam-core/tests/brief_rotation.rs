@@ -2,10 +2,10 @@
 //! intensity-centroid angle, must stay close to the unrotated one (rotation invariance), while
 //! descriptors of different patches must be far apart.
 
-use slam::slam_core::features::brief::describe;
-use slam::slam_core::features::orientation::intensity_centroid_angle;
-use slam::slam_core::image::test_pattern::XorShift32;
-use slam::slam_core::image::ImageView;
+use slam_core::features::brief::describe;
+use slam_core::features::orientation::intensity_centroid_angle;
+use slam_core::geometry::random::XorShift32;
+use slam_core::image::ImageView;
 
 /// A smooth random patch: Gaussian blobs at random places, seeded.
 fn pattern(seed: u32) -> impl Fn(f64, f64) -> f64 {

@@ -1,16 +1,17 @@
 //! The smoke run that firmware and host both execute to prove they compute the same thing:
 //! render the built-in 320x240 test pattern, build the default pyramid, extract keypoints
 //! with the default configuration, and checksum them with
-//! [`crate::features::keypoint_checksum`].
+//! [`crate::conformance::keypoint_checksum`].
 //!
 //! Each stage is a separate function so that firmware can time them one by one.
 
 use crate::config::{
     ExtractorConfig, PyramidConfig, DEFAULT_PYRAMID_LEVELS, DEFAULT_PYRAMID_SCALE,
 };
+use crate::conformance::{keypoint_checksum, test_pattern};
 use crate::features::extractor::extractor_scratch_bytes;
-use crate::features::{keypoint_checksum, Extractor, KeypointBuffer};
-use crate::image::{pyramid_storage_bytes, test_pattern, ImageView, ImageViewMut, Pyramid};
+use crate::features::{Extractor, KeypointBuffer};
+use crate::image::{pyramid_storage_bytes, ImageView, ImageViewMut, Pyramid};
 use crate::Error;
 
 /// Width of the smoke image.

@@ -6,10 +6,11 @@
 //! signs) and finds the score by searching the largest threshold at which the pixel is still
 //! a corner, which is how OpenCV defines it; it shares no code with the detector.
 
-use slam::slam_core::config::FastConfig;
-use slam::slam_core::features::fast::{self, fast_scratch_bytes, FastCorner, FastKernel};
-use slam::slam_core::image::test_pattern::{self, XorShift32};
-use slam::slam_core::image::{ImageView, ImageViewMut};
+use slam_core::config::FastConfig;
+use slam_core::conformance::test_pattern;
+use slam_core::features::fast::{self, fast_scratch_bytes, FastCorner, FastKernel};
+use slam_core::geometry::random::XorShift32;
+use slam_core::image::{ImageView, ImageViewMut};
 
 const RING: [(i32, i32); 16] = [
     (0, 3),

@@ -1,9 +1,14 @@
 //! RANSAC homography against ground truth: points on a plane seen from two camera poses
 //! (exact homography), with pixel noise and a known set of gross outliers.
 
-use slam::slam_core::geometry::homography::fit_dlt;
-use slam::slam_core::geometry::{ransac_homography, Homography, RansacConfig};
-use slam::slam_core::image::test_pattern::XorShift32;
+use slam_core::geometry::homography::fit_dlt;
+use slam_core::geometry::random::XorShift32;
+use slam_core::geometry::{ransac_homography, Homography, Point2, RansacConfig};
+
+/// Pixels of the fits' fixed-point type.
+fn pts(p: &[(f32, f32)]) -> Vec<Point2> {
+    p.iter().map(|&(x, y)| Point2::from_f32(x, y)).collect()
+}
 
 fn uniform(rng: &mut XorShift32, lo: f32, hi: f32) -> f32 {
     lo + (hi - lo) * (rng.next_u32() as f32 / u32::MAX as f32)
@@ -50,7 +55,7 @@ fn exact_fit_from_four_points() {
     let h = plane_homography(0.1, [0.2, -0.05, 0.1]);
     let src = [(50.0, 60.0), (600.0, 40.0), (580.0, 450.0), (30.0, 420.0)];
     let dst: Vec<(f32, f32)> = src.iter().map(|&p| h.apply(p).unwrap()).collect();
-    let fit = fit_dlt(&src, &dst, |_| true).unwrap();
+    let fit = fit_dlt(&pts(&src), &pts(&dst), |_| true).unwrap();
     for &p in &[(320.0, 240.0), (100.0, 400.0), (500.0, 100.0)] {
         let (a, b) = (h.apply(p).unwrap(), fit.apply(p).unwrap());
         assert!(
@@ -90,7 +95,7 @@ fn ransac_separates_outliers_and_recovers_the_model() {
             seed: trial + 1,
             ..RansacConfig::default()
         };
-        let (fit, count) = ransac_homography(&src, &dst, &cfg, &mut mask)
+        let (fit, count) = ransac_homography(&pts(&src), &pts(&dst), &cfg, &mut mask)
             .unwrap()
             .unwrap();
         let true_inliers = truth.iter().filter(|&&t| t).count();
@@ -110,7 +115,9 @@ fn ransac_separates_outliers_and_recovers_the_model() {
 
 #[test]
 fn degenerate_and_short_inputs_give_no_model() {
-    let line: Vec<(f32, f32)> = (0..20).map(|i| (i as f32 * 10.0, i as f32 * 5.0)).collect();
+    let line = pts(&(0..20)
+        .map(|i| (i as f32 * 10.0, i as f32 * 5.0))
+        .collect::<Vec<_>>());
     let mut mask = vec![false; 20];
     let r = ransac_homography(&line, &line, &RansacConfig::default(), &mut mask).unwrap();
     assert!(r.is_none(), "collinear points have no homography");

@@ -4,12 +4,12 @@
 
 use std::mem::size_of;
 
-use slam::slam_core::config::{PyramidConfig, MAX_CANDIDATES};
-use slam::slam_core::features::extractor::extractor_scratch_bytes;
-use slam::slam_core::features::grid::Candidate;
-use slam::slam_core::features::smoke::SMOKE_CANDIDATES;
-use slam::slam_core::features::{Extractor, Keypoint, KeypointBuffer};
-use slam::slam_core::image::pyramid_storage_bytes;
+use slam_core::config::{PyramidConfig, MAX_CANDIDATES};
+use slam_core::conformance::smoke::SMOKE_CANDIDATES;
+use slam_core::features::extractor::extractor_scratch_bytes;
+use slam_core::features::grid::Candidate;
+use slam_core::features::{Extractor, Keypoint, KeypointBuffer};
+use slam_core::image::pyramid_storage_bytes;
 
 /// (row name in the table, bytes at 320x240, bytes at 640x480)
 fn rows() -> Vec<(&'static str, usize, usize)> {
@@ -52,7 +52,7 @@ fn fmt(n: usize) -> String {
 
 /// The path of memory-layout.md and its text.
 fn layout_doc() -> (&'static str, String) {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/memory-layout.md");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../memory-layout.md");
     let doc = std::fs::read_to_string(path).expect("memory-layout.md at the top level");
     (path, doc)
 }
@@ -105,12 +105,12 @@ fn memory_layout_md_matches_the_code() {
     println!("total: {} / {}", fmt(total.0), fmt(total.1));
 }
 
-/// The tracker's own state (keyframes, working buffers, extractor) and its caller storage.
+/// The tracker's resources (keyframes, working buffers, extractor), its pixel storage and the
+/// tracker itself.
 #[test]
 fn memory_layout_md_states_the_tracker_sizes() {
-    use slam::slam_core::tracking::tracker::{
-        tracker_storage_bytes, tracker_storage_bytes_in_place, MapPoint, Tracker,
-    };
+    use slam_core::image::{Copied, InPlace};
+    use slam_core::tracking::{tracker_pixel_bytes, MapPoint, Tracker, TrackerResources};
     assert_eq!(
         size_of::<MapPoint>(),
         56,
@@ -120,18 +120,23 @@ fn memory_layout_md_states_the_tracker_sizes() {
     let p = PyramidConfig::default();
     let rows = [
         (
-            "tracker storage",
-            tracker_storage_bytes(320, 240, &p),
-            tracker_storage_bytes(640, 480, &p),
+            "tracker pixel storage",
+            tracker_pixel_bytes::<Copied>(320, 240, &p),
+            tracker_pixel_bytes::<Copied>(640, 480, &p),
         ),
         (
-            "tracker storage, frames in place",
-            tracker_storage_bytes_in_place(320, 240, &p),
-            tracker_storage_bytes_in_place(640, 480, &p),
+            "tracker pixel storage, frames in place",
+            tracker_pixel_bytes::<InPlace>(320, 240, &p),
+            tracker_pixel_bytes::<InPlace>(640, 480, &p),
         ),
         (
-            "tracker state",
-            size_of::<Tracker<'static, 200, 2, 1024>>(),
+            "tracker resources",
+            size_of::<TrackerResources<200, 2, 1024, [u8; 0]>>(),
+            size_of::<TrackerResources<500, 4, 4096, [u8; 0]>>(),
+        ),
+        (
+            "tracker",
+            size_of::<Tracker<'static, 200, 2, 1024, InPlace>>(),
             size_of::<Tracker<'static, 500, 4, 4096>>(),
         ),
     ];
@@ -143,8 +148,8 @@ fn memory_layout_md_states_the_tracker_sizes() {
 /// The occupancy octree's blocks, state and scan set (the "occupancy octree" section).
 #[test]
 fn memory_layout_md_states_the_octree_sizes() {
-    use slam::slam_core::map::octree::pool::{INNER_BLOCK_BYTES, LEAF_BLOCK_BYTES};
-    use slam::slam_core::map::{octree_storage_bytes, update_set_storage_bytes, Octree};
+    use slam_core::map::octree::pool::{INNER_BLOCK_BYTES, LEAF_BLOCK_BYTES};
+    use slam_core::map::{octree_storage_bytes, update_set_storage_bytes, Octree};
     let (path, doc) = layout_doc();
     assert_eq!(octree_storage_bytes(1, 0), INNER_BLOCK_BYTES);
     assert_eq!(octree_storage_bytes(0, 1), LEAF_BLOCK_BYTES);

@@ -1,0 +1,18 @@
+//! The conformance harness (feature `conformance`): what firmware and host run to prove they
+//! compute the same thing, bit for bit, and the deterministic inputs they run it on. It is
+//! not part of the tracking API.
+//!
+//! - [`checksum`]: FNV-1a checksums of keypoints and of a tracker's frame
+//!   ([`checksum::FrameChecksums`], [`crate::tracking::Tracker::checksums`]).
+//! - [`report`]: the one line per frame that the firmware prints and the host reference
+//!   compares ([`report::FrameReport`]).
+//! - [`smoke`]: the detector smoke run on the built-in test image.
+//! - [`test_pattern`]: that deterministic synthetic image.
+
+pub mod checksum;
+pub mod report;
+pub mod smoke;
+pub mod test_pattern;
+
+pub use checksum::{keypoint_checksum, Fnv1a, FrameChecksums};
+pub use report::FrameReport;

@@ -1,0 +1,275 @@
+//! The correspondence set: the points being tracked, each from the keyframe that saw it to
+//! where it is in the current frame.
+//!
+//! The set is made from a keyframe's points ([`CorrespondenceSet::start`]) and carried from
+//! frame to frame. Every stage of an ordinary frame works on it in turn: the prediction writes
+//! each point's predicted pixel, the flow its current pixel, and each stage after that clears
+//! the status of the points it rejects; [`CorrespondenceSet::retain_passed`] then drops them,
+//! so that after a stage the set holds exactly the points that passed it, in their original
+//! order. The columns are stored side by side (one array each), so that a stage hands the
+//! geometry contiguous slices without copying.
+
+use heapless::Vec;
+
+use crate::flow::TrackedPoint;
+use crate::geometry::Point2;
+
+/// The points being tracked, with capacity `N` (the keyframe's point capacity).
+#[derive(Debug)]
+pub struct CorrespondenceSet<const N: usize> {
+    /// Index of each point in its keyframe's point list.
+    landmark: Vec<u16, N>,
+    /// Where the keyframe saw it, level-0 pixels.
+    keyframe_px: Vec<Point2, N>,
+    /// Its 3-D position in the world, metres.
+    world: Vec<[f32; 3], N>,
+    /// Where it is: in the previous frame until the flow has run, then in this frame.
+    current_px: Vec<Point2, N>,
+    /// Where the motion model predicts it in this frame (the flow's starting guess).
+    predicted_px: Vec<Point2, N>,
+    /// The status: whether the point has passed every stage of this frame so far.
+    passed: Vec<bool, N>,
+    /// The flow's result for every point given to it this frame, before any was dropped.
+    flow: Vec<TrackedPoint, N>,
+}
+
+impl<const N: usize> Default for CorrespondenceSet<N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const N: usize> CorrespondenceSet<N> {
+    /// An empty set.
+    pub const fn new() -> Self {
+        Self {
+            landmark: Vec::new(),
+            keyframe_px: Vec::new(),
+            world: Vec::new(),
+            current_px: Vec::new(),
+            predicted_px: Vec::new(),
+            passed: Vec::new(),
+            flow: Vec::new(),
+        }
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.landmark.len()
+    }
+
+    /// True when no point is tracked.
+    pub fn is_empty(&self) -> bool {
+        self.landmark.is_empty()
+    }
+
+    /// Drops every point (tracking was lost).
+    pub fn clear(&mut self) {
+        self.landmark.clear();
+        self.keyframe_px.clear();
+        self.world.clear();
+        self.current_px.clear();
+        self.predicted_px.clear();
+        self.passed.clear();
+    }
+
+    /// Empties the set for a new keyframe's points ([`Self::push`]).
+    pub(crate) fn start(&mut self) {
+        self.clear();
+    }
+
+    /// Adds a point with index `landmark` in its keyframe, seen at `keyframe_px` there and at
+    /// `current_px` now, at world position `world`. Returns false, adding nothing, when the
+    /// set is full.
+    pub(crate) fn push(
+        &mut self,
+        landmark: u16,
+        keyframe_px: Point2,
+        current_px: Point2,
+        world: [f32; 3],
+    ) -> bool {
+        if self.landmark.is_full() {
+            return false;
+        }
+        // Every column has capacity N and the same length, so none of these can fail.
+        let _ = self.landmark.push(landmark);
+        let _ = self.keyframe_px.push(keyframe_px);
+        let _ = self.world.push(world);
+        let _ = self.current_px.push(current_px);
+        let _ = self.predicted_px.push(current_px);
+        let _ = self.passed.push(true);
+        true
+    }
+
+    /// Index of each point in its keyframe.
+    pub fn landmarks(&self) -> &[u16] {
+        &self.landmark
+    }
+
+    /// Where the keyframe saw each point, level-0 pixels.
+    pub fn keyframe_pixels(&self) -> &[Point2] {
+        &self.keyframe_px
+    }
+
+    /// The world position of each point, metres.
+    pub fn world_points(&self) -> &[[f32; 3]] {
+        &self.world
+    }
+
+    /// Where each point is (in the previous frame before the flow, in this frame after it).
+    pub fn current_pixels(&self) -> &[Point2] {
+        &self.current_px
+    }
+
+    /// Where the motion model predicted each point in this frame.
+    pub fn predicted_pixels(&self) -> &[Point2] {
+        &self.predicted_px
+    }
+
+    /// The status of each point: whether it has passed the stages of this frame so far.
+    pub fn status(&self) -> &[bool] {
+        &self.passed
+    }
+
+    /// The flow's result of this frame for every point given to it, in that order (also the
+    /// points it lost).
+    pub fn flow_results(&self) -> &[TrackedPoint] {
+        &self.flow
+    }
+
+    /// The prediction's inputs (world points, where each point was) and its output.
+    pub(crate) fn prediction_io(&mut self) -> (&[[f32; 3]], &[Point2], &mut [Point2]) {
+        (&self.world, &self.current_px, &mut self.predicted_px)
+    }
+
+    /// The flow's inputs (where each point was, where it is predicted) and its output buffer,
+    /// one result per point.
+    pub(crate) fn flow_io(&mut self) -> (&[Point2], &[Point2], &mut [TrackedPoint]) {
+        self.flow.clear();
+        for p in self.current_px.iter() {
+            // At most N points, each with one result: the capacity suffices.
+            let _ = self.flow.push(TrackedPoint {
+                position: *p,
+                status: crate::flow::TrackStatus::OutOfImage,
+            });
+        }
+        (&self.current_px, &self.predicted_px, &mut self.flow)
+    }
+
+    /// Takes the flow's results: each point's current pixel becomes where the flow put it,
+    /// and its status whether the flow tracked it.
+    pub(crate) fn accept_flow(&mut self) {
+        for ((c, s), t) in self
+            .current_px
+            .iter_mut()
+            .zip(self.passed.iter_mut())
+            .zip(self.flow.iter())
+        {
+            *c = t.position;
+            *s = t.status == crate::flow::TrackStatus::Tracked;
+        }
+    }
+
+    /// TEMPORARY (behaviour check): each current pixel rounded through `f32`, as the tracker
+    /// before the correspondence set carried it.
+    pub(crate) fn quantise_current_through_f32(&mut self) {
+        for p in self.current_px.iter_mut() {
+            let [x, y] = p.to_f32();
+            *p = Point2::from_f32(x, y);
+        }
+    }
+
+    /// The columns a stage reads, with the statuses it writes.
+    pub(crate) fn columns_mut(&mut self) -> (Columns<'_>, &mut [bool]) {
+        (
+            Columns {
+                landmark: &self.landmark,
+                keyframe_px: &self.keyframe_px,
+                world: &self.world,
+                current_px: &self.current_px,
+            },
+            &mut self.passed,
+        )
+    }
+
+    /// Drops the points whose status was cleared, keeping the order of the others; returns how
+    /// many are left.
+    pub fn retain_passed(&mut self) -> usize {
+        let mut kept = 0;
+        for i in 0..self.passed.len() {
+            if self.passed.get(i).copied().unwrap_or(false) {
+                if kept != i {
+                    move_row(&mut self.landmark, i, kept);
+                    move_row(&mut self.keyframe_px, i, kept);
+                    move_row(&mut self.world, i, kept);
+                    move_row(&mut self.current_px, i, kept);
+                    move_row(&mut self.predicted_px, i, kept);
+                    move_row(&mut self.passed, i, kept);
+                }
+                kept += 1;
+            }
+        }
+        self.landmark.truncate(kept);
+        self.keyframe_px.truncate(kept);
+        self.world.truncate(kept);
+        self.current_px.truncate(kept);
+        self.predicted_px.truncate(kept);
+        self.passed.truncate(kept);
+        kept
+    }
+}
+
+/// The read-only columns of a [`CorrespondenceSet`], as one stage sees them.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Columns<'a> {
+    /// Index of each point in its keyframe.
+    pub landmark: &'a [u16],
+    /// Where the keyframe saw each point.
+    pub keyframe_px: &'a [Point2],
+    /// World positions.
+    pub world: &'a [[f32; 3]],
+    /// Where each point is now.
+    pub current_px: &'a [Point2],
+}
+
+/// Copies element `from` of `v` to `to` (`to < from`; both in range by the caller's loop).
+fn move_row<T: Copy, const N: usize>(v: &mut Vec<T, N>, from: usize, to: usize) {
+    if let Some(x) = v.get(from).copied() {
+        if let Some(slot) = v.get_mut(to) {
+            *slot = x;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fixed::types::I16F16;
+
+    fn px(x: i32) -> Point2 {
+        Point2::new(I16F16::from_num(x), I16F16::ZERO)
+    }
+
+    #[test]
+    fn retain_keeps_order_and_columns_together() {
+        let mut s = CorrespondenceSet::<8>::new();
+        for i in 0..6u16 {
+            assert!(s.push(i, px(i32::from(i)), px(0), [f32::from(i), 0.0, 1.0]));
+        }
+        {
+            let (_, status) = s.columns_mut();
+            status[1] = false;
+            status[4] = false;
+        }
+        assert_eq!(s.retain_passed(), 4);
+        assert_eq!(s.landmarks(), &[0, 2, 3, 5]);
+        assert_eq!(s.keyframe_pixels(), &[px(0), px(2), px(3), px(5)]);
+        assert_eq!(s.world_points()[3], [5.0, 0.0, 1.0]);
+        assert_eq!(s.status(), &[true; 4]);
+        // Full: the ninth point is refused, not a panic.
+        let mut full = CorrespondenceSet::<2>::new();
+        assert!(full.push(0, px(0), px(0), [0.0; 3]) && full.push(1, px(1), px(1), [0.0; 3]));
+        assert!(!full.push(2, px(2), px(2), [0.0; 3]));
+        assert_eq!(full.len(), 2);
+    }
+}

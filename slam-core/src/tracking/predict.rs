@@ -1,0 +1,55 @@
+//! Stage 1 of an ordinary frame, the prediction: the constant-velocity motion model
+//! (ORB-SLAM's `TrackWithMotionModel`) says where the camera is, and each point's 3-D position
+//! projects to where the flow should start looking for it.
+
+use crate::geometry::camera::PinholeCamera;
+use crate::geometry::se3::Pose;
+use crate::geometry::Point2;
+use crate::tracking::correspondence::CorrespondenceSet;
+
+/// The constant-velocity motion model: the camera moves between this frame and the next as it
+/// moved between the last two.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct MotionModel {
+    /// The last frame-to-frame motion, `camera_from_world(t) * camera_from_world(t-1)^-1`.
+    velocity: Pose,
+}
+
+impl Default for MotionModel {
+    fn default() -> Self {
+        Self::STILL
+    }
+}
+
+impl MotionModel {
+    /// No motion (after initialisation and relocalisation).
+    pub const STILL: MotionModel = MotionModel {
+        velocity: Pose::IDENTITY,
+    };
+
+    /// The predicted `camera_from_world` of the next frame, from that of the last one.
+    pub fn predict(&self, camera_from_world: &Pose) -> Pose {
+        self.velocity.compose(camera_from_world)
+    }
+
+    /// Takes the motion from `previous` to `current` (both `camera_from_world`).
+    pub fn update(&mut self, previous: &Pose, current: &Pose) {
+        self.velocity = current.compose(&previous.inverse());
+    }
+}
+
+/// Writes each point's predicted pixel: its world point seen from `predicted`
+/// (`camera_from_world`), or where it was in the previous frame when it does not project.
+pub fn predict<const N: usize>(
+    set: &mut CorrespondenceSet<N>,
+    camera: &PinholeCamera,
+    predicted: &Pose,
+) {
+    let (world, previous, out) = set.prediction_io();
+    for ((w, p), o) in world.iter().zip(previous).zip(out.iter_mut()) {
+        *o = camera
+            .project(predicted.transform_array(*w))
+            .map_or(*p, |g| Point2::from_f32(g[0], g[1]));
+    }
+}
