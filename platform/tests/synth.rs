@@ -471,7 +471,7 @@ fn aspect_mismatch_warns_and_textures_paste_images() {
     let tex = dir.join("tex");
     std::fs::create_dir_all(&tex).unwrap();
     let green: Vec<u8> = (0..16 * 16).flat_map(|_| [0u8, 255, 0]).collect();
-    platform::synth::writer::write_png(
+    platform::image::write_png(
         &tex.join("green.png"),
         16,
         16,

@@ -5,8 +5,8 @@
 use std::path::Path;
 
 use crate::error::Result;
+use crate::image::write_png;
 use crate::synth::scene::DepthSpec;
-use crate::synth::writer::write_png;
 use crate::synth::FrameImages;
 
 /// Width of a tile, pixels (frames are shrunk to it, never enlarged).

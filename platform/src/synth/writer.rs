@@ -20,6 +20,7 @@ use std::sync::{mpsc, Mutex};
 
 use crate::dataset::camera::CAMERA_FILE_NAME;
 use crate::error::{Error, Result, Warning};
+use crate::image::write_png;
 use crate::synth::preview::{contact_sheet, preview_frames, Tile};
 use crate::synth::{FrameImages, Scratch, Synthesizer};
 use crate::trajectory::{StampedPose, Trajectory};
@@ -50,46 +51,6 @@ pub struct SynthSummary {
     pub dynamic: f64,
     /// Warnings from setting up the scene.
     pub warnings: Vec<Warning>,
-}
-
-/// Encodes an image as PNG with fast compression into `path`.
-pub fn write_png(
-    path: &Path,
-    width: usize,
-    height: usize,
-    color: png::ColorType,
-    depth16: bool,
-    data: &[u8],
-) -> Result<()> {
-    let bytes = encode_png(width, height, color, depth16, data, png::Compression::Fast)
-        .map_err(|e| Error::invalid(path, format!("PNG encoding failed: {e}")))?;
-    std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
-}
-
-/// Encodes an image as PNG bytes (`data` holds 16-bit samples big-endian when `depth16`).
-pub fn encode_png(
-    width: usize,
-    height: usize,
-    color: png::ColorType,
-    depth16: bool,
-    data: &[u8],
-    compression: png::Compression,
-) -> std::result::Result<Vec<u8>, png::EncodingError> {
-    let mut out = Vec::with_capacity(data.len() / 2 + 1024);
-    {
-        let mut enc = png::Encoder::new(&mut out, width as u32, height as u32);
-        enc.set_color(color);
-        enc.set_depth(if depth16 {
-            png::BitDepth::Sixteen
-        } else {
-            png::BitDepth::Eight
-        });
-        enc.set_compression(compression);
-        let mut w = enc.write_header()?;
-        w.write_image_data(data)?;
-        w.finish()?;
-    }
-    Ok(out)
 }
 
 fn frame_name(stamp: f64) -> String {

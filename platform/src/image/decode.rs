@@ -1,10 +1,5 @@
-//! Image files in, owned 8-bit gray and metric depth images out.
-//!
-//! - PNG through the `png` crate, JPEG through `zune-jpeg`.
-//! - 8-bit RGB(A) becomes gray with OpenCV's integer BT.601 luma,
-//!   `(R*4899 + G*9617 + B*1868 + 8192) >> 14`; gray images pass unchanged; alpha is ignored.
-//! - 16-bit gray depth PNGs are divided by the depth factor into metres; 0, and the optional
-//!   extra invalid value (65535 in 7-Scenes), become 0.0, which means "no depth".
+//! Decoding: PNG and JPEG files to 8-bit gray, 16-bit gray depth PNGs to metres (the rules are in
+//! the documentation of [`crate::image`]).
 
 use std::path::Path;
 
@@ -14,52 +9,7 @@ use zune_core::options::DecoderOptions;
 use zune_jpeg::JpegDecoder;
 
 use crate::error::{Error, Result};
-
-/// An owned 8-bit gray image, rows packed without padding.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct GrayImage {
-    /// Width in pixels.
-    pub width: u32,
-    /// Height in pixels.
-    pub height: u32,
-    /// `width * height` pixels, row-major.
-    pub data: Vec<u8>,
-}
-
-impl GrayImage {
-    /// The pixel at column `x`, row `y`, if inside.
-    pub fn get(&self, x: u32, y: u32) -> Option<u8> {
-        (x < self.width && y < self.height)
-            .then(|| self.data[y as usize * self.width as usize + x as usize])
-    }
-}
-
-/// An owned depth image in metres, rows packed without padding; 0.0 means no depth.
-#[derive(Debug, Clone, PartialEq)]
-pub struct DepthImage {
-    /// Width in pixels.
-    pub width: u32,
-    /// Height in pixels.
-    pub height: u32,
-    /// `width * height` depths in metres, row-major; 0.0 where the sensor gave none.
-    pub data: Vec<f32>,
-}
-
-impl DepthImage {
-    /// The depth at column `x`, row `y` in metres (0.0 for none), if inside.
-    pub fn get(&self, x: u32, y: u32) -> Option<f32> {
-        (x < self.width && y < self.height)
-            .then(|| self.data[y as usize * self.width as usize + x as usize])
-    }
-
-    /// The fraction of pixels that hold a depth.
-    pub fn valid_fraction(&self) -> f64 {
-        if self.data.is_empty() {
-            return 0.0;
-        }
-        self.data.iter().filter(|&&d| d > 0.0).count() as f64 / self.data.len() as f64
-    }
-}
+use crate::image::{DepthImage, GrayImage};
 
 /// OpenCV's integer BT.601 luma of one 8-bit RGB pixel.
 #[inline]
@@ -306,15 +256,9 @@ mod tests {
         depth: png::BitDepth,
         data: &[u8],
     ) -> Vec<u8> {
-        let mut out = Vec::new();
-        {
-            let mut enc = png::Encoder::new(&mut out, w, h);
-            enc.set_color(color);
-            enc.set_depth(depth);
-            let mut wr = enc.write_header().unwrap();
-            wr.write_image_data(data).unwrap();
-        }
-        out
+        let depth16 = depth == png::BitDepth::Sixteen;
+        let (w, h) = (w as usize, h as usize);
+        crate::image::encode_png(w, h, color, depth16, data, png::Compression::Fast).unwrap()
     }
 
     #[test]
