@@ -7,7 +7,7 @@ use std::path::Path;
 use crate::error::Result;
 use crate::image::write_png;
 use crate::synth::scene::DepthSpec;
-use crate::synth::FrameImages;
+use crate::synth::synthesizer::FrameImages;
 
 /// Width of a tile, pixels (frames are shrunk to it, never enlarged).
 pub const TILE_WIDTH: usize = 320;

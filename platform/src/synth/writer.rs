@@ -22,7 +22,7 @@ use crate::dataset::camera::CAMERA_FILE_NAME;
 use crate::error::{Error, Result, Warning};
 use crate::image::write_png;
 use crate::synth::preview::{contact_sheet, preview_frames, Tile};
-use crate::synth::{FrameImages, Scratch, Synthesizer};
+use crate::synth::synthesizer::{FrameImages, Scratch, Synthesizer};
 use crate::trajectory::{StampedPose, Trajectory};
 
 /// What to write.
