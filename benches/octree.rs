@@ -16,7 +16,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use slam::platform::mapping::core_pose;
+use slam::platform::pose::pose_from_isometry;
 use slam::platform::synth::scene::Scene;
 use slam::platform::synth::{Scratch, Synthesizer};
 use slam::slam_core::config::OctreeConfig;
@@ -39,7 +39,7 @@ fn bench(c: &mut Criterion) {
             let i = k * 30;
             (
                 synth.frame(i, &mut scratch).depth,
-                core_pose(&synth.pose(i)),
+                pose_from_isometry(&synth.pose(i)),
             )
         })
         .collect();

@@ -10,6 +10,7 @@
 //!   PLY clouds (`slam map`).
 //! - [`mapping`]: `slam map`, the occupancy octree and dense cloud of a dataset; [`cloud`]:
 //!   the dense cloud and its voxel filter.
+//! - [`pose`]: the core's poses as host isometries and back.
 //! - [`synth`]: synthetic TUM RGB-D sequences with exact ground truth (`slam synth`).
 //! - [`cli`]: pieces shared by the `slam` command's subcommands.
 //!
@@ -25,6 +26,7 @@ pub mod eval;
 pub mod export;
 pub mod image;
 pub mod mapping;
+pub mod pose;
 pub mod run;
 pub mod synth;
 pub mod trajectory;

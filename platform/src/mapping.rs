@@ -11,10 +11,9 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use nalgebra::{Isometry3, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::Isometry3;
 use slam_core::config::OctreeConfig;
 use slam_core::geometry::camera::PinholeCamera;
-use slam_core::geometry::se3::Pose;
 use slam_core::image::DepthView;
 use slam_core::map::{update_set_storage_bytes, Octree, OctreeStats, UpdateSet};
 
@@ -23,6 +22,7 @@ use crate::dataset::Dataset;
 use crate::error::{Error, Result};
 use crate::export::octomap_bt::write_bt;
 use crate::export::ply::{write_ply, CloudPoint};
+use crate::pose::{isometry_from_pose, pose_from_isometry};
 use crate::trajectory::Trajectory;
 
 /// A frame's pose (world from camera) and whether it is a keyframe of the cloud.
@@ -114,33 +114,6 @@ impl MapSummary {
     }
 }
 
-/// A host pose as the core's.
-pub fn core_pose(p: &Isometry3<f64>) -> Pose {
-    let r = p.rotation.to_rotation_matrix();
-    let m = r.matrix().map(|v| v as f32);
-    let t = p.translation.vector.map(|v| v as f32);
-    Pose::new(
-        Rotation3::from_matrix_unchecked(m),
-        Vector3::new(t.x, t.y, t.z),
-    )
-}
-
-/// The core's pose as a host one.
-pub fn host_pose(p: &Pose) -> Isometry3<f64> {
-    let q = UnitQuaternion::from_rotation_matrix(&p.rotation);
-    let q = UnitQuaternion::from_quaternion(Quaternion::new(
-        f64::from(q.w),
-        f64::from(q.i),
-        f64::from(q.j),
-        f64::from(q.k),
-    ));
-    let t = p.translation;
-    Isometry3::from_parts(
-        Translation3::new(f64::from(t.x), f64::from(t.y), f64::from(t.z)),
-        q,
-    )
-}
-
 /// The pose of `traj` nearest to `stamp`, within `max_diff` seconds.
 pub fn nearest_pose(traj: &Trajectory, stamp: f64, max_diff: f64) -> Option<Isometry3<f64>> {
     let p = &traj.poses;
@@ -202,7 +175,7 @@ pub fn run_map(
         let mut poses = vec![None; n];
         for f in &summary.frames {
             if let (Some(p), Some(slot)) = (&f.output.world_from_camera, poses.get_mut(f.index)) {
-                *slot = Some((host_pose(p), f.output.keyframe));
+                *slot = Some((isometry_from_pose(p), f.output.keyframe));
             }
         }
         (poses, "tracker (world = first camera)".to_string())
@@ -257,7 +230,7 @@ pub fn run_map(
             let r = tree.insert_depth(
                 &view,
                 &camera,
-                &core_pose(pose),
+                &pose_from_isometry(pose),
                 options.pixel_step,
                 &mut set,
             );

@@ -19,7 +19,6 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use slam_core::geometry::camera::PinholeCamera;
 use slam_core::image::{DepthView, ImageView};
 use slam_core::tracking::tracker::{
@@ -29,6 +28,7 @@ use slam_core::tracking::tracker::{
 use crate::dataset::Dataset;
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, EvalOptions, EvalReport};
+use crate::pose::isometry_from_pose;
 use crate::trajectory::{StampedPose, Trajectory};
 
 /// Points per keyframe of the host tracker.
@@ -98,21 +98,6 @@ impl RunSummary {
     }
 }
 
-fn to_isometry(p: &slam_core::geometry::se3::Pose) -> Isometry3<f64> {
-    let q = UnitQuaternion::from_rotation_matrix(&p.rotation);
-    let q = UnitQuaternion::from_quaternion(Quaternion::new(
-        f64::from(q.w),
-        f64::from(q.i),
-        f64::from(q.j),
-        f64::from(q.k),
-    ));
-    let t = p.translation;
-    Isometry3::from_parts(
-        Translation3::new(f64::from(t.x), f64::from(t.y), f64::from(t.z)),
-        q,
-    )
-}
-
 /// Runs the tracker over `dataset` (at most `max_frames` frames), calling `progress` after
 /// each frame.
 pub fn run_dataset(
@@ -180,7 +165,7 @@ pub fn run_dataset(
             .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
         let seconds = t0.elapsed().as_secs_f64();
         if let Some(p) = &out.world_from_camera {
-            let iso = to_isometry(p);
+            let iso = isometry_from_pose(p);
             poses.push(StampedPose {
                 stamp: f.stamp,
                 pose: iso,
