@@ -12,13 +12,11 @@
 //!   the dense cloud and its voxel filter.
 //! - [`pose`]: the core's poses as host isometries and back.
 //! - [`synth`]: synthetic TUM RGB-D sequences with exact ground truth (`slam synth`).
-//! - [`cli`]: pieces shared by the `slam` command's subcommands.
 //!
 //! Errors ([`Error`]) name the file, the line and what was expected; problems that can be worked
 //! around are returned as [`Warning`]s.
 #![deny(missing_docs)]
 
-pub mod cli;
 pub mod cloud;
 pub mod dataset;
 pub mod error;

@@ -48,6 +48,17 @@ pub struct Frame {
     pub depth: Option<DepthImage>,
 }
 
+/// How [`Dataset::open_with`] reads a folder (what `slam info`, `slam run` and `slam map` take as
+/// `DIR`, `--dataset DIR` or `--tum DIR`, and `--camera`).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct OpenOptions {
+    /// Read the folder as this layout; `None` detects it ([`detect_layout`]).
+    pub layout: Option<Layout>,
+    /// A camera preset name ([`camera::PRESET_NAMES`]) or the path of a camera file, used
+    /// instead of the folder's own camera.
+    pub camera: Option<String>,
+}
+
 /// A dataset folder: its frames (listed, not decoded), camera and ground truth.
 #[derive(Debug, Clone)]
 pub struct Dataset {
@@ -83,6 +94,29 @@ impl Dataset {
             Layout::Kitti => kitti::open(dir),
             Layout::SevenScenes => sevenscenes::open(dir),
         }
+    }
+
+    /// Opens a folder as `options` say: as the given layout (else detected) and with the given
+    /// camera (else the folder's own).
+    ///
+    /// A camera preset keeps the dataset's depth factor (presets carry TUM's 5000); a camera
+    /// file brings its own.
+    pub fn open_with(dir: &Path, options: &OpenOptions) -> Result<Self> {
+        let dataset = match options.layout {
+            Some(layout) => Self::open_as(dir, layout)?,
+            None => Self::open(dir)?,
+        };
+        Ok(match &options.camera {
+            None => dataset,
+            Some(spec) => {
+                let mut camera = Camera::from_preset_or_file(spec)?;
+                if Camera::preset(spec).is_some() {
+                    // Presets carry TUM's factor; keep the dataset's own depth scale.
+                    camera.depth_factor = dataset.camera.depth_factor;
+                }
+                dataset.with_camera(camera, format!("--camera {spec}"))
+            }
+        })
     }
 
     /// Replaces the camera (for `--camera`), keeping the dataset's depth factor.

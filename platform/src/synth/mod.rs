@@ -9,7 +9,6 @@
 //! Everything is a function of the scene, the seed and the frame index, so the output does not
 //! depend on the number of threads.
 
-pub mod cli;
 pub mod depth;
 pub mod noise;
 pub mod preview;

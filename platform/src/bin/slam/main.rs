@@ -1,12 +1,15 @@
 //! The `slam` command: `slam run`, `slam eval GT EST`, `slam info DIR`, `slam synth` and
 //! `slam map`.
 
+mod dataset_args;
+mod stderr;
+mod synth;
+
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
 
-use platform::cli::{print_warnings, DatasetArgs};
 use platform::dataset::info::DatasetInfo;
 use platform::eval::{
     evaluate, AteOptions, DeltaUnit, EvalOptions, IncrementOptions, RpdOptions, RpeConvention,
@@ -15,6 +18,9 @@ use platform::eval::{
 use platform::export::plot::write_svg;
 use platform::trajectory::Trajectory;
 use platform::Result;
+
+use dataset_args::DatasetArgs;
+use stderr::{print_warnings, progress_bar};
 
 /// Visual SLAM on TUM RGB-D, KITTI and 7-Scenes data: evaluation and dataset tools.
 #[derive(Debug, Parser)]
@@ -32,7 +38,7 @@ enum Command {
     /// Summarise a dataset folder: frames, duration, rate, gaps, ground-truth coverage.
     Info(InfoArgs),
     /// Render a synthetic RGB-D sequence with exact ground truth into a TUM folder.
-    Synth(platform::synth::cli::SynthArgs),
+    Synth(synth::SynthArgs),
     /// Track an RGB-D dataset (or, with no dataset, a built-in synthetic room): trajectory,
     /// keyframes, per-frame statistics, and ATE/RPE when there is ground truth.
     Run(RunArgs),
@@ -353,7 +359,6 @@ fn run(args: &RunArgs) -> Result<()> {
 
 fn map(args: &MapArgs) -> Result<()> {
     use platform::mapping::{run_map, MapOptions};
-    use std::io::IsTerminal;
     let dataset = args.dataset.open()?;
     print_warnings(&dataset.warnings, 10);
     let options = MapOptions {
@@ -371,14 +376,7 @@ fn map(args: &MapArgs) -> Result<()> {
         pool_bytes: args.pool_mib.max(1) << 20,
         ..MapOptions::default()
     };
-    let bar = indicatif::ProgressBar::with_draw_target(
-        Some(dataset.len() as u64),
-        if std::io::stderr().is_terminal() {
-            indicatif::ProgressDrawTarget::stderr()
-        } else {
-            indicatif::ProgressDrawTarget::hidden()
-        },
-    );
+    let bar = progress_bar(dataset.len() as u64);
     let s = run_map(
         &dataset,
         &options,
@@ -476,7 +474,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Eval(a) => eval(a),
         Command::Info(a) => info(a),
-        Command::Synth(a) => platform::synth::cli::run(a),
+        Command::Synth(a) => synth::run(a),
         Command::Run(a) => run(a),
         Command::Map(a) => map(a),
     };

@@ -1,15 +1,16 @@
 //! The `slam synth` subcommand: its arguments and what it does, with a progress bar.
 
-use std::io::{IsTerminal, Write};
+use std::io::Write;
 use std::path::PathBuf;
 
 use clap::Args;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::ProgressStyle;
 
-use crate::cli::print_warnings;
-use crate::error::{Error, Result};
-use crate::synth::scene::{preset_names, preset_text, Scene, PRESETS};
-use crate::synth::{write_sequence, SynthOptions, Synthesizer};
+use platform::error::{Error, Result};
+use platform::synth::scene::{preset_names, preset_text, Scene, PRESETS};
+use platform::synth::{write_sequence, SynthOptions, Synthesizer};
+
+use crate::stderr::{print_warnings, progress_bar};
 
 /// Arguments of `slam synth`.
 #[derive(Debug, Clone, Args)]
@@ -100,14 +101,7 @@ pub fn run(args: &SynthArgs) -> Result<()> {
     };
     print_warnings(&synth.warnings, 10);
     print_warnings(&synth.trajectory_warnings(args.frames), 10);
-    let bar = ProgressBar::with_draw_target(
-        Some(args.frames as u64),
-        if std::io::stderr().is_terminal() {
-            ProgressDrawTarget::stderr()
-        } else {
-            ProgressDrawTarget::hidden()
-        },
-    );
+    let bar = progress_bar(args.frames as u64);
     bar.set_style(
         ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames, {per_sec}, {eta} left")
             .unwrap_or_else(|_| ProgressStyle::default_bar())
