@@ -238,3 +238,55 @@ fn a_camera_file_in_the_folder_wins_and_gaps_are_reported() {
     assert_eq!(info.gt_coverage, 0.0);
     assert!(info.to_string().contains("1 longer than twice the median"));
 }
+
+#[test]
+fn a_given_camera_wins_over_the_folders_camera_txt() {
+    use platform::dataset::camera::Camera;
+    use platform::dataset::{Layout, OpenOptions};
+    let dir = tum_folder("camera-given");
+    let given = |camera: &str| OpenOptions {
+        layout: Some(Layout::Tum),
+        camera: Some(camera.to_string()),
+    };
+    let fr3 = Camera::preset("fr3").unwrap();
+
+    // A camera.txt of ours: a preset takes its depth factor, nothing else.
+    let mut own = Camera::preset("fr2").unwrap();
+    own.depth_factor = 1000.0;
+    own.write(&dir.join("camera.txt")).unwrap();
+    let d = Dataset::open_with(&dir, &given("fr3")).unwrap();
+    assert_eq!(
+        d.camera,
+        Camera {
+            depth_factor: 1000.0,
+            ..fr3
+        }
+    );
+    assert_eq!(d.camera_source, "--camera fr3");
+    assert!(d.warnings.is_empty(), "{:?}", d.warnings);
+
+    // Another tool's camera.txt: no error; a preset keeps TUM's factor, with a warning.
+    let foreign = "fx=525 fy=525 cx=319.5 cy=239.5\n";
+    std::fs::write(dir.join("camera.txt"), foreign).unwrap();
+    let e = Dataset::open(&dir).unwrap_err().to_string();
+    assert!(
+        e.ends_with("camera.txt:1: expected `key value`, found `fx=525 fy=525 cx=319.5 cy=239.5`"),
+        "{e}"
+    );
+    let d = Dataset::open_with(&dir, &given("fr3")).unwrap();
+    assert_eq!(d.camera, fr3);
+    let w = d.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>();
+    assert!(
+        w.iter().any(|w| w
+            .contains("camera.txt: ignored with --camera fr3, depth factor 5000 assumed: ")
+            && w.contains("camera.txt:1: expected `key value`")),
+        "{w:?}"
+    );
+
+    // A camera file: its own values, depth factor included; the folder's is not read.
+    let file = dir.join("mine.cam");
+    own.write(&file).unwrap();
+    let d = Dataset::open_with(&dir, &given(file.to_str().unwrap())).unwrap();
+    assert_eq!(d.camera, own);
+    assert!(d.warnings.is_empty(), "{:?}", d.warnings);
+}

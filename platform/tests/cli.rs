@@ -166,3 +166,60 @@ fn info_errors_are_clear() {
     let (_, err) = text(&slam(&["info", dir.to_str().unwrap(), "--camera", "fr9"]));
     assert!(err.contains("neither a camera preset"), "{err}");
 }
+
+#[test]
+fn run_camera_wins_over_a_camera_txt_of_another_tool() {
+    // A small synthetic TUM sequence (640x480, as the presets are) whose camera.txt is in
+    // another tool's format, which the camera file parser does not read.
+    let dir = common::scratch("cli-run-camera");
+    let seq = dir.join("seq");
+    let s = seq.to_str().unwrap();
+    let o = slam(&[
+        "synth",
+        "--preset",
+        "room-static",
+        "--frames",
+        "3",
+        "--out",
+        s,
+    ]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    write(&seq, "camera.txt", "fx=525 fy=525 cx=319.5 cy=239.5\n");
+
+    let out = dir.join("out");
+    let o = slam(&[
+        "run",
+        "--tum",
+        s,
+        "--camera",
+        "ros-default",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let (stdout, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        stdout.contains("frames            3 (3 with a pose"),
+        "{stdout}"
+    );
+    assert!(
+        err.contains("camera.txt: ignored with --camera ros-default"),
+        "{err}"
+    );
+    let traj = platform::trajectory::Trajectory::read_tum(&out.join("trajectory.txt")).unwrap();
+    assert_eq!(traj.len(), 3);
+
+    // Without --camera, the folder's camera.txt is the camera: its parse error stays an error
+    // naming the file and the line.
+    let o = slam(&["run", "--tum", s, "--out", out.to_str().unwrap()]);
+    let (_, err) = text(&o);
+    assert!(!o.status.success());
+    assert!(
+        err.starts_with("error: ")
+            && err.contains(&format!(
+                "{}:1: expected `key value`, found `fx=525 fy=525 cx=319.5 cy=239.5`",
+                seq.join("camera.txt").display()
+            )),
+        "{err}"
+    );
+}

@@ -34,6 +34,9 @@ pub const TUM_DEPTH_FACTOR: f64 = 5000.0;
 /// Depth units per metre of 7-Scenes (millimetres).
 pub const SEVEN_SCENES_DEPTH_FACTOR: f64 = 1000.0;
 
+/// Depth units per metre given to KITTI cameras (KITTI odometry has no depth images).
+pub const KITTI_DEPTH_FACTOR: f64 = 1.0;
+
 /// A pinhole camera with radial-tangential distortion and the depth scale of its sensor.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {

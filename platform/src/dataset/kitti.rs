@@ -7,15 +7,16 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
 
-use crate::dataset::camera::Camera;
+use crate::dataset::camera::{Camera, KITTI_DEPTH_FACTOR};
 use crate::dataset::list::{parse_f64, split_fields};
-use crate::dataset::{folder_camera, Dataset, FrameRef, Layout};
+use crate::dataset::{choose_camera, Dataset, FrameRef, Layout};
 use crate::error::{read_text, Error, Result, Warning};
 use crate::image::image_size;
 use crate::trajectory::{StampedPose, Trajectory};
 
-/// Opens a KITTI odometry sequence folder.
-pub fn open(dir: &Path) -> Result<Dataset> {
+/// Opens a KITTI odometry sequence folder; `camera` (`--camera`: a preset name or a camera file) is
+/// used instead of the folder's own (see [`Dataset::open_with`]).
+pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
     let mut warnings = Vec::new();
     let image_dir = dir.join("image_0");
     let mut images: Vec<PathBuf> = std::fs::read_dir(&image_dir)
@@ -61,14 +62,12 @@ pub fn open(dir: &Path) -> Result<Dataset> {
         ));
     }
 
-    let (camera, camera_source) = match folder_camera(dir)? {
-        Some(c) => (c, crate::dataset::camera::CAMERA_FILE_NAME.to_string()),
-        None => {
+    let (camera, camera_source) =
+        choose_camera(dir, camera, KITTI_DEPTH_FACTOR, &mut warnings, |_| {
             let calib = dir.join("calib.txt");
             let (w, h) = image_size(&frames[0].image)?;
-            (read_calib(&calib, w, h)?, "calib.txt (P0)".to_string())
-        }
-    };
+            Ok((read_calib(&calib, w, h)?, "calib.txt (P0)".to_string()))
+        })?;
 
     let ground_truth = read_ground_truth(dir, &times, &mut warnings)?;
     Ok(Dataset {
@@ -140,7 +139,7 @@ pub fn read_calib(path: &Path, width: u32, height: u32) -> Result<Camera> {
             ));
         }
         let mut cam = Camera::pinhole(width, height, p[0], p[5], p[2], p[6]);
-        cam.depth_factor = 1.0;
+        cam.depth_factor = KITTI_DEPTH_FACTOR;
         return Ok(cam);
     }
     Err(Error::invalid(

@@ -3,7 +3,8 @@
 //!
 //! [`Dataset::open`] detects the layout of a folder ([`detect`]). The camera comes from the
 //! folder's `camera.txt` when present ([`camera::CAMERA_FILE_NAME`]), else from the layout's own
-//! calibration, else from a preset; [`Dataset::with_camera`] overrides it.
+//! calibration, else from a preset. A camera given to [`Dataset::open_with`] (`--camera`) wins
+//! over all of them: the folder's camera files are then not needed, nor required to parse.
 
 pub mod associate;
 pub mod camera;
@@ -83,43 +84,41 @@ pub struct Dataset {
 impl Dataset {
     /// Opens a folder, detecting its layout.
     pub fn open(dir: &Path) -> Result<Self> {
-        let layout = detect_layout(dir)?;
-        Self::open_as(dir, layout)
+        Self::open_with(dir, &OpenOptions::default())
     }
 
     /// Opens a folder as the given layout.
     pub fn open_as(dir: &Path, layout: Layout) -> Result<Self> {
-        match layout {
-            Layout::Tum => tum::open(dir),
-            Layout::Kitti => kitti::open(dir),
-            Layout::SevenScenes => sevenscenes::open(dir),
-        }
+        let options = OpenOptions {
+            layout: Some(layout),
+            camera: None,
+        };
+        Self::open_with(dir, &options)
     }
 
     /// Opens a folder as `options` say: as the given layout (else detected) and with the given
     /// camera (else the folder's own).
     ///
-    /// A camera preset keeps the dataset's depth factor (presets carry TUM's 5000); a camera
-    /// file brings its own.
+    /// A given camera wins: the folder's `camera.txt` and calibration files are not used for
+    /// it, and a `camera.txt` that does not parse is no error. A camera file brings its own
+    /// depth factor; a preset (which carries TUM's 5000) keeps the dataset's: that of the
+    /// folder's `camera.txt` when it parses, else the layout's (5000 for TUM RGB-D, 1000 for
+    /// 7-Scenes), with a warning when a `camera.txt` is there but unreadable.
     pub fn open_with(dir: &Path, options: &OpenOptions) -> Result<Self> {
-        let dataset = match options.layout {
-            Some(layout) => Self::open_as(dir, layout)?,
-            None => Self::open(dir)?,
+        let layout = match options.layout {
+            Some(layout) => layout,
+            None => detect_layout(dir)?,
         };
-        Ok(match &options.camera {
-            None => dataset,
-            Some(spec) => {
-                let mut camera = Camera::from_preset_or_file(spec)?;
-                if Camera::preset(spec).is_some() {
-                    // Presets carry TUM's factor; keep the dataset's own depth scale.
-                    camera.depth_factor = dataset.camera.depth_factor;
-                }
-                dataset.with_camera(camera, format!("--camera {spec}"))
-            }
-        })
+        let camera = options.camera.as_deref();
+        match layout {
+            Layout::Tum => tum::open(dir, camera),
+            Layout::Kitti => kitti::open(dir, camera),
+            Layout::SevenScenes => sevenscenes::open(dir, camera),
+        }
     }
 
-    /// Replaces the camera (for `--camera`), keeping the dataset's depth factor.
+    /// Replaces the camera, with where it came from for people (depth factor included: depth
+    /// images are decoded with the new camera's).
     pub fn with_camera(mut self, camera: Camera, source: impl Into<String>) -> Self {
         self.camera = camera;
         self.camera_source = source.into();
@@ -225,11 +224,48 @@ impl fmt::Display for Layout {
 }
 
 /// The folder's own `camera.txt`, if present.
-pub(crate) fn folder_camera(dir: &Path) -> Result<Option<Camera>> {
+fn folder_camera(dir: &Path) -> Result<Option<Camera>> {
     let p = dir.join(camera::CAMERA_FILE_NAME);
     if p.is_file() {
         Camera::read(&p).map(Some)
     } else {
         Ok(None)
     }
+}
+
+/// The camera of a folder being opened, and where it came from: `given` (`--camera`, a preset
+/// name or a camera file) when there is one, else the folder's `camera.txt`, else `own` (the
+/// layout's calibration or default, which may add warnings). `depth_factor` is the layout's,
+/// for a preset given where no `camera.txt` can be read (see [`Dataset::open_with`]).
+pub(crate) fn choose_camera(
+    dir: &Path,
+    given: Option<&str>,
+    depth_factor: f64,
+    warnings: &mut Vec<Warning>,
+    own: impl FnOnce(&mut Vec<Warning>) -> Result<(Camera, String)>,
+) -> Result<(Camera, String)> {
+    let Some(spec) = given else {
+        return match folder_camera(dir)? {
+            Some(c) => Ok((c, camera::CAMERA_FILE_NAME.to_string())),
+            None => own(warnings),
+        };
+    };
+    let mut camera = Camera::from_preset_or_file(spec)?;
+    if Camera::preset(spec).is_some() {
+        // Presets carry TUM's factor; keep the dataset's own depth scale.
+        camera.depth_factor = match folder_camera(dir) {
+            Ok(Some(c)) => c.depth_factor,
+            Ok(None) => depth_factor,
+            Err(e) => {
+                warnings.push(Warning::file(
+                    &dir.join(camera::CAMERA_FILE_NAME),
+                    format!(
+                        "ignored with --camera {spec}, depth factor {depth_factor} assumed: {e}"
+                    ),
+                ));
+                depth_factor
+            }
+        };
+    }
+    Ok((camera, format!("--camera {spec}")))
 }

@@ -9,7 +9,7 @@ use nalgebra::Matrix3;
 use crate::dataset::camera::{Camera, SEVEN_SCENES_DEPTH_FACTOR};
 use crate::dataset::kitti::rigid_from_parts;
 use crate::dataset::list::{parse_f64, split_fields};
-use crate::dataset::{folder_camera, Dataset, FrameRef, Layout};
+use crate::dataset::{choose_camera, Dataset, FrameRef, Layout};
 use crate::error::{read_text, Error, Result, Warning};
 use crate::image::image_size;
 use crate::trajectory::{StampedPose, Trajectory};
@@ -33,8 +33,9 @@ pub fn parse_color_name(name: &str) -> Option<u32> {
     digits.parse().ok()
 }
 
-/// Opens a 7-Scenes sequence folder.
-pub fn open(dir: &Path) -> Result<Dataset> {
+/// Opens a 7-Scenes sequence folder; `camera` (`--camera`: a preset name or a camera file) is
+/// used instead of the folder's own (see [`Dataset::open_with`]).
+pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
     let mut warnings = Vec::new();
     let mut colour: Vec<(u32, String, std::path::PathBuf)> = std::fs::read_dir(dir)
         .map_err(|e| Error::io(dir, e))?
@@ -82,12 +83,15 @@ pub fn open(dir: &Path) -> Result<Dataset> {
         }
     }
 
-    let (camera, camera_source) = match folder_camera(dir)? {
-        Some(c) => (c, crate::dataset::camera::CAMERA_FILE_NAME.to_string()),
-        None => {
+    let (camera, camera_source) = choose_camera(
+        dir,
+        camera,
+        SEVEN_SCENES_DEPTH_FACTOR,
+        &mut warnings,
+        |warnings| {
             let (w, h) = image_size(&frames[0].image)?;
             let intr = dir.join("camera-intrinsics.txt");
-            if intr.is_file() {
+            Ok(if intr.is_file() {
                 (
                     read_intrinsics(&intr, w, h)?,
                     "camera-intrinsics.txt".to_string(),
@@ -100,9 +104,9 @@ pub fn open(dir: &Path) -> Result<Dataset> {
                 let mut c = Camera::pinhole(w, h, 585.0, 585.0, 320.0, 240.0);
                 c.depth_factor = SEVEN_SCENES_DEPTH_FACTOR;
                 (c, "7-Scenes default".to_string())
-            }
-        }
-    };
+            })
+        },
+    )?;
 
     Ok(Dataset {
         layout: Layout::SevenScenes,

@@ -1,21 +1,22 @@
 //! TUM RGB-D folders: `rgb.txt`, optional `depth.txt` (associated to the colour images as
 //! `associate.py` does, within 0.02 s) and optional `groundtruth.txt`.
 //!
-//! The camera is the folder's `camera.txt` when present, else the `fr1`/`fr2`/`fr3` preset when
-//! the folder name or the list's comments name the sequence (`freiburg1_xyz`, `tum_fr3_...`),
-//! else `ros-default`, with a warning.
+//! The camera is the one given (`--camera`), else the folder's `camera.txt` when present, else
+//! the `fr1`/`fr2`/`fr3` preset when the folder name or the list's comments name the sequence
+//! (`freiburg1_xyz`, `tum_fr3_...`), else `ros-default`, with a warning.
 
 use std::path::Path;
 
 use crate::dataset::associate::{associate, DEFAULT_MAX_DIFFERENCE};
-use crate::dataset::camera::Camera;
+use crate::dataset::camera::{Camera, TUM_DEPTH_FACTOR};
 use crate::dataset::list::{read_file_list, FileList};
-use crate::dataset::{folder_camera, Dataset, FrameRef, Layout};
+use crate::dataset::{choose_camera, Dataset, FrameRef, Layout};
 use crate::error::{Error, Result, Warning};
 use crate::trajectory::Trajectory;
 
-/// Opens a TUM RGB-D folder.
-pub fn open(dir: &Path) -> Result<Dataset> {
+/// Opens a TUM RGB-D folder; `camera` (`--camera`: a preset name or a camera file) is used
+/// instead of the folder's own (see [`Dataset::open_with`]).
+pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
     let rgb_path = dir.join("rgb.txt");
     let rgb = read_file_list(&rgb_path)?;
     let mut warnings = rgb.warnings.clone();
@@ -60,25 +61,30 @@ pub fn open(dir: &Path) -> Result<Dataset> {
         Trajectory::default()
     };
 
-    let (camera, camera_source) = match folder_camera(dir)? {
-        Some(c) => (c, crate::dataset::camera::CAMERA_FILE_NAME.to_string()),
-        None => match guess_preset(dir, &rgb) {
-            Some(name) => (
-                Camera::preset(name).expect("known preset"),
-                format!("preset {name} (from the sequence name)"),
-            ),
-            None => {
-                warnings.push(Warning::file(
-                    dir,
-                    "no camera.txt and no freiburg1/2/3 in the sequence name: using the ros-default camera (pass --camera to choose)",
-                ));
-                (
-                    Camera::preset("ros-default").expect("known preset"),
-                    "preset ros-default (fallback)".to_string(),
-                )
-            }
+    let (camera, camera_source) = choose_camera(
+        dir,
+        camera,
+        TUM_DEPTH_FACTOR,
+        &mut warnings,
+        |warnings| {
+            Ok(match guess_preset(dir, &rgb) {
+                Some(name) => (
+                    Camera::preset(name).expect("known preset"),
+                    format!("preset {name} (from the sequence name)"),
+                ),
+                None => {
+                    warnings.push(Warning::file(
+                        dir,
+                        "no camera.txt and no freiburg1/2/3 in the sequence name: using the ros-default camera (pass --camera to choose)",
+                    ));
+                    (
+                        Camera::preset("ros-default").expect("known preset"),
+                        "preset ros-default (fallback)".to_string(),
+                    )
+                }
+            })
         },
-    };
+    )?;
 
     Ok(Dataset {
         layout: Layout::Tum,
