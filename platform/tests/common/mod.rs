@@ -7,7 +7,8 @@ use std::path::PathBuf;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use platform::trajectory::{StampedPose, Trajectory};
 
-/// `<manifest>/../../shared/data/<name>`, or `None` (with a skip message) when absent.
+/// `<manifest>/../../shared/data/<name>`, or `None` when absent: the test then skips, or fails
+/// when `SLAM_DATA_REQUIRED=1` (see [`missing`]).
 pub fn shared(name: &str) -> Option<PathBuf> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../shared/data")
@@ -15,12 +16,21 @@ pub fn shared(name: &str) -> Option<PathBuf> {
     if dir.is_dir() {
         Some(dir)
     } else {
-        eprintln!(
-            "SKIP: {} not found (the shared real data is absent outside CI)",
+        missing(&format!(
+            "{} not found (the shared real data is absent outside CI)",
             dir.display()
-        );
+        ));
         None
     }
+}
+
+/// The rule for a test whose real data is missing: it prints `SKIP: <what>` and the caller
+/// returns, unless the environment has `SLAM_DATA_REQUIRED=1` (where the data must be there, as
+/// in CI), which makes the test fail instead.
+pub fn missing(what: &str) {
+    let required = std::env::var("SLAM_DATA_REQUIRED").is_ok_and(|v| v == "1");
+    assert!(!required, "SLAM_DATA_REQUIRED=1, but {what}");
+    eprintln!("SKIP: {what}");
 }
 
 /// A fresh scratch folder for one test.
