@@ -139,6 +139,17 @@ impl Scene {
                 .collect::<Vec<_>>()
                 .join(", ")
         };
+        // An error at `span` unless `m` names a material.
+        let material = |span: std::ops::Range<usize>, m: &str| -> Result<()> {
+            if known(m) {
+                Ok(())
+            } else {
+                self.err(
+                    span,
+                    format!("a known material, not `{m}` (known: {})", names()),
+                )
+            }
+        };
 
         let room = self.file.room.get_ref();
         let rs = self.file.room.span();
@@ -170,12 +181,7 @@ impl Scene {
                 return self.err(b.span(), "a box with finite center, positive size");
             }
             for m in std::iter::once(&s.material).chain(s.top.iter()) {
-                if !known(m) {
-                    return self.err(
-                        b.span(),
-                        format!("a known material, not `{m}` (known: {})", names()),
-                    );
-                }
+                material(b.span(), m)?;
             }
         }
         for p in &self.file.posters {
@@ -186,16 +192,7 @@ impl Scene {
             {
                 return self.err(p.span(), "a poster with positive size and finite position");
             }
-            if !known(&s.material) {
-                return self.err(
-                    p.span(),
-                    format!(
-                        "a known material, not `{}` (known: {})",
-                        s.material,
-                        names()
-                    ),
-                );
-            }
+            material(p.span(), &s.material)?;
         }
         for p in &self.file.people {
             let s = p.get_ref();
@@ -211,16 +208,7 @@ impl Scene {
                     "a person with finite from/to, speed_mps >= 0 and height_m in 0.3..3",
                 );
             }
-            if !known(&s.material) {
-                return self.err(
-                    p.span(),
-                    format!(
-                        "a known material, not `{}` (known: {})",
-                        s.material,
-                        names()
-                    ),
-                );
-            }
+            material(p.span(), &s.material)?;
         }
         for f in &self.file.fans {
             let s = f.get_ref();
@@ -236,16 +224,7 @@ impl Scene {
                     "a fan with 1..16 blades, positive radius_m and blade_width_m, finite rpm",
                 );
             }
-            if !known(&s.material) {
-                return self.err(
-                    f.span(),
-                    format!(
-                        "a known material, not `{}` (known: {})",
-                        s.material,
-                        names()
-                    ),
-                );
-            }
+            material(f.span(), &s.material)?;
         }
 
         let c = &self.file.camera;
