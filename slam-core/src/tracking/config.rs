@@ -4,7 +4,7 @@ use crate::config::{ExtractorConfig, LkConfig, PyramidConfig};
 use crate::features::matcher::MatchConfig;
 use crate::geometry::pnp::PnpConfig;
 use crate::geometry::RansacConfig;
-use crate::tracking::cull::DEFAULT_MAX_BIN_DISTANCE;
+use crate::tracking::cull::DEFAULT_MAX_ANGLE_CHANGE_DEG;
 use crate::tracking::keyframe::KeyframePolicy;
 
 /// The optional geometric gate between flow and pose, fitted between the points' keyframe
@@ -36,8 +36,9 @@ pub struct TrackerConfig {
     pub extractor: ExtractorConfig,
     /// Lucas-Kanade (default 21x21 window, 30 iterations, 0.01 px, forward-backward 1 px).
     pub lk: LkConfig,
-    /// Orientation culling: largest bin distance (default 2, about 60 degrees).
-    pub max_orientation_bins: u8,
+    /// Orientation culling: the largest change of a point's intensity-centroid angle since
+    /// its keyframe, degrees, wrapped at +-180. Default 60 (the first seed study's rule).
+    pub max_angle_change_deg: f32,
     /// Geometric gate (default: RANSAC homography with an 8 px threshold, loose, since a
     /// homography fits a 3-D scene under translation only approximately; see
     /// `docs/decisions.md`).
@@ -65,7 +66,7 @@ impl TrackerConfig {
             pyramid: PyramidConfig::default(),
             extractor: ExtractorConfig::default(),
             lk: LkConfig::default(),
-            max_orientation_bins: DEFAULT_MAX_BIN_DISTANCE,
+            max_angle_change_deg: DEFAULT_MAX_ANGLE_CHANGE_DEG,
             gate: GeometricGate::Homography(RansacConfig {
                 threshold_px: 8.0,
                 ..RansacConfig::default()

@@ -1,7 +1,7 @@
 //! The correspondence set: the points being tracked, each from the keyframe that saw it to
 //! where it is in the current frame.
 //!
-//! The set is made from a keyframe's points ([`CorrespondenceSet::start`]) and carried from
+//! The set is started on a keyframe's points when the keyframe is made, and carried from
 //! frame to frame. Every stage of an ordinary frame works on it in turn: the prediction writes
 //! each point's predicted pixel, the flow its current pixel, and each stage after that clears
 //! the status of the points it rejects; [`CorrespondenceSet::retain_passed`] then drops them,
@@ -167,15 +167,6 @@ impl<const N: usize> CorrespondenceSet<N> {
         {
             *c = t.position;
             *s = t.status == crate::flow::TrackStatus::Tracked;
-        }
-    }
-
-    /// TEMPORARY (behaviour check): each current pixel rounded through `f32`, as the tracker
-    /// before the correspondence set carried it.
-    pub(crate) fn quantise_current_through_f32(&mut self) {
-        for p in self.current_px.iter_mut() {
-            let [x, y] = p.to_f32();
-            *p = Point2::from_f32(x, y);
         }
     }
 

@@ -1,10 +1,8 @@
 //! Stage 3 of an ordinary frame, orientation culling: a point's intensity-centroid angle is
-//! recomputed where the flow put it, and the point is dropped when the angle moved too far
-//! from the keyframe's: it slid onto a different structure, or it is a mismatch.
-//!
-//! Angles are put in [`ORIENTATION_BINS`] bins of 30 degrees; a point is kept when its new bin
-//! is within `max_bin_distance` bins (cyclically) of its reference bin. With the default of 2
-//! that drops points whose angle changed by more than about 60 degrees.
+//! recomputed where the flow put it, and the point is dropped when the angle changed by more
+//! than a threshold since its keyframe (60 degrees by default, the first seed study's rule):
+//! it slid onto a different structure, or it is a mismatch. The change is the difference of
+//! the two angles wrapped into `(-180, 180]` degrees, so that 170 to -170 is a change of 20.
 
 use fixed::types::I4F12;
 
@@ -13,48 +11,48 @@ use crate::image::{FrameAccess, Pyramid};
 use crate::tracking::correspondence::CorrespondenceSet;
 use crate::tracking::keyframe::Keyframe;
 
-/// Number of orientation bins (30 degrees each).
-pub const ORIENTATION_BINS: u8 = 12;
+/// Default largest accepted change of a point's angle, degrees.
+pub const DEFAULT_MAX_ANGLE_CHANGE_DEG: f32 = 60.0;
 
-/// Default largest accepted bin distance (about 60 degrees of change).
-pub const DEFAULT_MAX_BIN_DISTANCE: u8 = 2;
+/// Pi in the Q12 radians of [`I4F12`] angles (3.14160).
+const PI_Q12: i16 = 12_868;
 
-/// The 30-degree bin (`0..12`) of an angle in radians, `(-pi, pi]` or any value.
-pub fn orientation_bin(angle: I4F12) -> u8 {
-    // Work in Q12 radians: the bin width is 2 pi / 12 = pi / 6.
-    let two_pi = I4F12::from_bits(25_736); // 6.2832 in Q12
-    let mut a = angle;
-    while a < I4F12::ZERO {
-        a = a.saturating_add(two_pi);
+/// `degrees` as an [`I4F12`] angle in radians, clamped to `[0, pi]` (a change is never
+/// larger than pi once wrapped); NaN gives 0.
+pub fn max_angle_change(degrees: f32) -> I4F12 {
+    let rad = degrees.clamp(0.0, 180.0) * (core::f32::consts::PI / 180.0);
+    I4F12::checked_from_num(rad).map_or(I4F12::ZERO, |a| a.min(I4F12::from_bits(PI_Q12)))
+}
+
+/// The change from `reference` to `current` (radians in `(-pi, pi]`), wrapped into
+/// `(-pi, pi]`.
+pub fn angle_change(reference: I4F12, current: I4F12) -> I4F12 {
+    let pi = i32::from(PI_Q12);
+    let mut d = i32::from(current.to_bits()) - i32::from(reference.to_bits());
+    if d > pi {
+        d -= 2 * pi;
+    } else if d <= -pi {
+        d += 2 * pi;
     }
-    while a >= two_pi {
-        a = a.saturating_sub(two_pi);
-    }
-    let width = 25_736i32 / i32::from(ORIENTATION_BINS); // 2144.7 in Q12
-    let bin = i32::from(a.to_bits()) / width;
-    u8::try_from(bin.clamp(0, i32::from(ORIENTATION_BINS) - 1)).unwrap_or(0)
+    // Both angles lie in (-pi, pi] (at most 4 rad in I4F12), so the wrapped change does too.
+    I4F12::from_bits(i16::try_from(d).unwrap_or(i16::MAX))
 }
 
-/// Cyclic distance between two bins (`0..=6`).
-pub fn bin_distance(a: u8, b: u8) -> u8 {
-    let d = a.abs_diff(b) % ORIENTATION_BINS;
-    d.min(ORIENTATION_BINS - d)
+/// Whether a point whose angle went from `reference` to `current` passes the culling: the
+/// wrapped change is at most `max_change` (from [`max_angle_change`]).
+pub fn orientation_consistent(reference: I4F12, current: I4F12, max_change: I4F12) -> bool {
+    angle_change(reference, current).abs() <= max_change
 }
 
-/// Whether a point whose angle went from `reference` to `current` passes the culling.
-pub fn orientation_consistent(reference: I4F12, current: I4F12, max_bin_distance: u8) -> bool {
-    bin_distance(orientation_bin(reference), orientation_bin(current)) <= max_bin_distance
-}
-
-/// Keeps the points whose angle in `current` (the frame's pyramid) is consistent with their
-/// keyframe angle; returns how many are left. The angle is measured on the level the keyframe
+/// Keeps the points whose angle in `current` (the frame's pyramid) changed by at most
+/// `max_change` since their keyframe; returns how many are left. The angle is measured on the level the keyframe
 /// detected the point on, over a disc of `radius_px` pixels of that level; a point whose disc
 /// leaves the image is dropped.
 pub fn cull_by_orientation<F: FrameAccess, const N: usize>(
     current: &Pyramid<'_, F>,
     keyframe: &Keyframe<N>,
     radius_px: usize,
-    max_bin_distance: u8,
+    max_change: I4F12,
     set: &mut CorrespondenceSet<N>,
 ) -> usize {
     let (c, status) = set.columns_mut();
@@ -67,7 +65,7 @@ pub fn cull_by_orientation<F: FrameAccess, const N: usize>(
                 let img = current.level(level)?;
                 let (x, y) = current.level_pixel(level, px.x, px.y)?;
                 let angle = intensity_centroid_angle(&img, x, y, radius_px)?;
-                Some(orientation_consistent(mp.angle, angle, max_bin_distance))
+                Some(orientation_consistent(mp.angle, angle, max_change))
             })
             .unwrap_or(false);
     }
@@ -78,34 +76,77 @@ pub fn cull_by_orientation<F: FrameAccess, const N: usize>(
 mod tests {
     use super::*;
 
+    /// An angle in degrees as the I4F12 radians of `(-180, 180]`.
     fn rad(deg: f32) -> I4F12 {
         let mut r = deg.to_radians();
         while r > core::f32::consts::PI {
             r -= 2.0 * core::f32::consts::PI;
         }
+        while r <= -core::f32::consts::PI {
+            r += 2.0 * core::f32::consts::PI;
+        }
         I4F12::from_num(r)
     }
 
-    #[test]
-    fn bins_cover_the_circle() {
-        assert_eq!(orientation_bin(rad(1.0)), 0);
-        assert_eq!(orientation_bin(rad(31.0)), 1);
-        assert_eq!(orientation_bin(rad(179.0)), 5);
-        assert_eq!(orientation_bin(rad(-1.0)), 11);
-        assert_eq!(orientation_bin(rad(-179.0)), 6);
-        assert_eq!(bin_distance(0, 11), 1);
-        assert_eq!(bin_distance(2, 8), 6);
+    fn kept(from: f32, to: f32) -> bool {
+        orientation_consistent(rad(from), rad(to), max_angle_change(60.0))
     }
 
     #[test]
-    fn culling_follows_the_angle_change() {
+    fn the_threshold_is_on_the_change_not_on_bins() {
+        // Every reference angle around the circle, every 7 degrees: 59 kept, 61 dropped, in
+        // both directions, wherever the angle sits (today's rule for bins did not).
         for base in (0..360).step_by(7) {
-            let b = base as f32 + 0.5;
-            assert!(orientation_consistent(rad(b), rad(b + 25.0), 2));
-            assert!(orientation_consistent(rad(b), rad(b - 25.0), 2));
-            assert!(!orientation_consistent(rad(b), rad(b + 95.0), 2));
-            assert!(!orientation_consistent(rad(b), rad(b - 95.0), 2));
-            assert!(!orientation_consistent(rad(b), rad(b + 180.0), 2));
+            let b = base as f32 - 180.0 + 0.5;
+            assert!(kept(b, b + 59.0), "{b} -> +59");
+            assert!(kept(b, b - 59.0), "{b} -> -59");
+            assert!(!kept(b, b + 61.0), "{b} -> +61");
+            assert!(!kept(b, b - 61.0), "{b} -> -61");
+            assert!(kept(b, b), "{b} unchanged");
+            assert!(!kept(b, b + 70.0) && !kept(b, b - 70.0), "{b} -> 70");
+            assert!(!kept(b, b + 180.0), "{b} -> 180");
         }
+    }
+
+    #[test]
+    fn the_change_wraps_at_180() {
+        assert!(kept(170.0, -170.0)); // 20 degrees across the cut
+        assert!(kept(-179.0, 179.0)); // 2 degrees
+        assert!(kept(150.0, -151.0)); // 59
+        assert!(!kept(150.0, -149.0)); // 61
+        assert!(!kept(-150.0, 149.0)); // 61 the other way
+        let d = angle_change(rad(170.0), rad(-170.0))
+            .to_num::<f32>()
+            .to_degrees();
+        assert!((d - 20.0).abs() < 0.05, "{d}");
+        let d = angle_change(rad(-170.0), rad(170.0))
+            .to_num::<f32>()
+            .to_degrees();
+        assert!((d + 20.0).abs() < 0.05, "{d}");
+    }
+
+    #[test]
+    fn thresholds_convert_and_clamp() {
+        let sixty = max_angle_change(60.0).to_num::<f32>();
+        assert!((sixty - core::f32::consts::FRAC_PI_3).abs() < 3e-4);
+        assert_eq!(max_angle_change(-5.0), I4F12::ZERO);
+        assert_eq!(max_angle_change(f32::NAN), I4F12::ZERO);
+        assert_eq!(max_angle_change(400.0).to_bits(), PI_Q12);
+        // 0 keeps only unchanged angles; 180 keeps everything.
+        assert!(orientation_consistent(
+            rad(10.0),
+            rad(10.0),
+            max_angle_change(0.0)
+        ));
+        assert!(!orientation_consistent(
+            rad(10.0),
+            rad(11.0),
+            max_angle_change(0.0)
+        ));
+        assert!(orientation_consistent(
+            rad(0.0),
+            rad(180.0),
+            max_angle_change(180.0)
+        ));
     }
 }

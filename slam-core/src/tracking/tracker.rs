@@ -11,7 +11,7 @@
 //! stays available). Then, by state:
 //!
 //! - **Initialising**: the first frame with depth becomes a keyframe at the world origin.
-//! - **Tracking / Relocalised**: [`Tracker::track_with_motion_model`] runs the stages of an
+//! - **Tracking / Relocalised**: `track_with_motion_model` (ORB-SLAM's name) runs the stages of an
 //!   ordinary frame over the correspondence set; too few PnP inliers make the state Lost and
 //!   the frame gets no pose. With a pose, a new keyframe is made when the keyframe rule says so
 //!   ([`need_new_keyframe`]).
@@ -25,7 +25,7 @@ use crate::image::{Copied, DepthView, Frame, FrameAccess, InPlace, Pyramid};
 use crate::sensor::Clock;
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::correspondence::CorrespondenceSet;
-use crate::tracking::cull::cull_by_orientation;
+use crate::tracking::cull::{cull_by_orientation, max_angle_change};
 use crate::tracking::flow::track_flow;
 use crate::tracking::gate::gate;
 use crate::tracking::keyframe::{create_keyframe, need_new_keyframe, Keyframe, KeyframeSource};
@@ -295,7 +295,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
             &self.cur,
             keyframe,
             cfg.extractor.orientation_radius_px,
-            cfg.max_orientation_bins,
+            max_angle_change(cfg.max_angle_change_deg),
             set,
         );
         counts.after_homography = gate(&cfg.gate, set);
@@ -310,7 +310,6 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         }
         // The inliers carry on to the next frame.
         set.retain_passed();
-        set.quantise_current_through_f32();
         Some(r.camera_from_world)
     }
 
