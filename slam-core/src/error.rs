@@ -1,9 +1,10 @@
 //! Error values returned by the core. Nothing in the core panics on input: every failure that
 //! depends on data is one of these.
 
-/// An error returned by a core operation.
+/// An error returned by a core operation. New variants may be added: match with a `_` arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum Error {
     /// Width or height is zero, or larger than [`crate::config::MAX_IMAGE_DIM`].
     BadDimensions {
@@ -77,5 +78,25 @@ impl core::fmt::Display for Error {
             }
             Error::BadMapData(what) => write!(f, "bad octree data: {what}"),
         }
+    }
+}
+
+impl core::error::Error for Error {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn errors_are_core_errors_with_messages() {
+        fn message(e: &dyn core::error::Error) -> String {
+            e.to_string()
+        }
+        let e = Error::BufferTooSmall {
+            needed: 10,
+            given: 3,
+        };
+        assert_eq!(message(&e), "buffer too small: 3 bytes given, 10 needed");
+        assert!(core::error::Error::source(&e).is_none());
     }
 }

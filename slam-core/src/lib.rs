@@ -82,7 +82,7 @@
 //!
 //! - `defmt`: implements `defmt::Format` for every public type so that firmware can log them
 //!   (`tests/defmt_coverage.rs` and the cross build with the feature check that none is left out).
-//! - `conformance`: the harness that compares builds bit for bit ([`conformance`]: checksums,
+//! - `conformance`: the harness that compares builds bit for bit (module `conformance`: checksums,
 //!   the per-frame report, the smoke run and the synthetic test image). Not needed to track.
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]

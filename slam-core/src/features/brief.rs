@@ -314,7 +314,7 @@ pub fn pattern_fits(width: usize, height: usize, x: usize, y: usize) -> bool {
 /// The descriptor of the keypoint at integer `(x, y)` of `img` with orientation `angle`, or
 /// `None` when the rotated pattern does not fit inside the image.
 ///
-/// Each of the pattern's distinct points is rotated once, in fixed point (see [`Rotation`]),
+/// Each of the pattern's distinct points is rotated once, in fixed point (see `Rotation`),
 /// and its box summed from the rows of the patch, sliced once; the bits then compare those
 /// sums. The result is bit for bit that of the definition in the module doc.
 pub fn describe(img: &ImageView<'_>, x: usize, y: usize, angle: I4F12) -> Option<Descriptor> {

@@ -323,6 +323,8 @@ fn zero_directions(k11: f64, k12: f64, k22: f64) -> Option<([[f64; 2]; 2], f64)>
 /// Real roots of `a x^3 + b x^2 + c x + d` (Cardano / the trigonometric form, then two Newton
 /// steps each). Falls back to the quadratic when `a` is negligible.
 fn cubic_real_roots(a: f64, b: f64, c: f64, d: f64) -> Vec<f64, 3> {
+    // Each branch below pushes at most three roots (two for the quadratic, one for the linear
+    // case, one or three for the cubic), so no push can fail.
     let mut out: Vec<f64, 3> = Vec::new();
     let scale = b.abs().max(c.abs()).max(d.abs());
     if !(a.abs() > 1e-12 * scale) {

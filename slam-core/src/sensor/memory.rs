@@ -114,6 +114,8 @@ impl core::fmt::Display for MemoryError {
     }
 }
 
+impl core::error::Error for MemoryError {}
+
 /// The fixed part of a recording (see the module documentation for the byte layout).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
