@@ -2,7 +2,7 @@
 //!
 //! Frames are decoded one at a time (the dataset's lazy frame list), converted for the core
 //! (gray `u8`; depth in metres back to 16-bit millimetres, `units_per_metre = 1000`), and fed
-//! to [`slam_core::tracking::tracker::Tracker`] with a clock on `std::time::Instant`. The run
+//! to [`slam_core::Tracker`] with a clock on `std::time::Instant`. The run
 //! writes, in the output folder:
 //!
 //! - `trajectory.txt`: TUM format, world from camera, one row per frame that has a pose (lost

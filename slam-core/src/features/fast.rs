@@ -755,8 +755,11 @@ pub fn detect_with(
     }
     let t = cfg.threshold;
     let table = (kernel == FastKernel::Pixels).then(|| ThresholdTable::new(t));
+    // `scratch` holds 4 * w bytes (checked above): three score rows used as a ring, then one
+    // row of flags. Every slice taken from them below is in range by that layout; an empty
+    // slice stands in for the impossible case instead of an error.
     let (score_rows, rest) = scratch.split_at_mut(3 * w);
-    let flags_full = rest.get_mut(..w).ok_or(Error::BadParameter("scratch"))?;
+    let flags_full = rest.get_mut(..w).unwrap_or_default();
     score_rows.fill(0);
     let xs = b;
     let xe = w - b;
@@ -766,7 +769,7 @@ pub fn detect_with(
         if let Some(tab) = &table {
             let scores = score_rows
                 .get_mut(slot * w..(slot + 1) * w)
-                .ok_or(Error::BadParameter("scratch"))?;
+                .unwrap_or_default();
             let rows = [
                 img.row(y - 3),
                 img.row(y - 2),
@@ -787,9 +790,7 @@ pub fn detect_with(
             }
         } else {
             // Compass test on [xs, xe).
-            let flags = flags_full
-                .get_mut(..xe - xs)
-                .ok_or(Error::BadParameter("scratch"))?;
+            let flags = flags_full.get_mut(..xe - xs).unwrap_or_default();
             let center = img.row(y).and_then(|r| r.get(xs..xe));
             let top = img.row(y - 3).and_then(|r| r.get(xs..xe));
             let bottom = img.row(y + 3).and_then(|r| r.get(xs..xe));
@@ -806,16 +807,14 @@ pub fn detect_with(
             {
                 let scores = score_rows
                     .get_mut(slot * w..(slot + 1) * w)
-                    .ok_or(Error::BadParameter("scratch"))?;
+                    .unwrap_or_default();
                 if score_row(img, y, xs, t, kernel, flags, scores).is_none() {
                     scores.fill(0);
                 }
             }
         }
         if !cfg.nonmax_suppression {
-            let scores = score_rows
-                .get(slot * w..(slot + 1) * w)
-                .ok_or(Error::BadParameter("scratch"))?;
+            let scores = score_rows.get(slot * w..(slot + 1) * w).unwrap_or_default();
             for (x, &stored) in scores.iter().enumerate() {
                 if stored > 0 {
                     sink(FastCorner {
