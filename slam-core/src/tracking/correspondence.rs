@@ -29,7 +29,8 @@ pub struct CorrespondenceSet<const N: usize> {
     predicted_px: Vec<Point2, N>,
     /// The status: whether the point has passed every stage of this frame so far.
     passed: Vec<bool, N>,
-    /// The flow's result for every point given to it this frame, before any was dropped.
+    /// The flow's result for every point given to it, before any was dropped, from the last
+    /// frame that ran the flow.
     flow: Vec<TrackedPoint, N>,
 }
 
@@ -63,7 +64,8 @@ impl<const N: usize> CorrespondenceSet<N> {
         self.landmark.is_empty()
     }
 
-    /// Drops every point (tracking was lost).
+    /// Drops every point (tracking was lost, or a keyframe starts the set anew). The flow
+    /// results of the last frame that ran the flow stay.
     pub fn clear(&mut self) {
         self.landmark.clear();
         self.keyframe_px.clear();
@@ -71,11 +73,6 @@ impl<const N: usize> CorrespondenceSet<N> {
         self.current_px.clear();
         self.predicted_px.clear();
         self.passed.clear();
-    }
-
-    /// Empties the set for a new keyframe's points ([`Self::push`]).
-    pub(crate) fn start(&mut self) {
-        self.clear();
     }
 
     /// Adds a point with index `landmark` in its keyframe, seen at `keyframe_px` there and at
@@ -131,8 +128,8 @@ impl<const N: usize> CorrespondenceSet<N> {
         &self.passed
     }
 
-    /// The flow's result of this frame for every point given to it, in that order (also the
-    /// points it lost).
+    /// The flow's result for every point given to it in the last frame that ran the flow, in
+    /// that order (the points it lost too).
     pub fn flow_results(&self) -> &[TrackedPoint] {
         &self.flow
     }

@@ -276,7 +276,7 @@ pub fn create_keyframe<F: FrameAccess, const N: usize, const K: usize>(
     let Some(kf) = keyframes.push_slot(src.frame, src.world_from_camera) else {
         return false;
     };
-    set.start();
+    set.clear();
     for (k, _) in src.keypoints.iter().zip(usable.iter()).filter(|(_, &m)| m) {
         let (px, py) = (k.x.to_num::<f32>(), k.y.to_num::<f32>());
         let (Some(z), Some(descriptor)) = (

@@ -74,7 +74,7 @@ pub fn relocalise<const N: usize, const K: usize>(
         inliers: 0,
     };
     for kf in keyframes.iter() {
-        set.start();
+        set.clear();
         for (d, pixel) in descriptors {
             let candidates = kf.points.iter().map(|mp| &mp.descriptor);
             let Some(j) = best_match(d, candidates, params.matching) else {
