@@ -557,8 +557,13 @@ fn downsample_121_with<const WEIGHTED_COLUMNS: bool>(
             let (ix, fx) = ((q >> 16) as usize, (q >> 8) & 0xFF);
             q = q.wrapping_add(step);
             let word = |b: &[u8]| <[u8; 4]>::try_from(b).map_or(0, u32::from_le_bytes);
-            let acc = match mid.get(2 * ix.wrapping_sub(1)..2 * ix + 6) {
-                Some(win) if ix >= 1 => {
+            // The four values from column `ix - 1`; `None` at the left border (`ix == 0`, the
+            // first output at most) and past the right one.
+            let inner = ix
+                .checked_sub(1)
+                .and_then(|first| mid.get(2 * first..2 * first + 8));
+            let acc = match inner {
+                Some(win) => {
                     // Two 16-bit values per word.
                     let (a, b) = (word(&win[..4]), word(&win[4..]));
                     filter(a & 0xFFFF, a >> 16, b & 0xFFFF, b >> 16, fx)
@@ -746,6 +751,125 @@ mod tests {
         let small = pyramid_storage_bytes_in_place(w, h, 4, PyramidConfig::default().scale) - 1;
         let mut d = vec![0u8; small];
         assert!(Pyramid::new_in_place(w, h, &PyramidConfig::default(), &mut d).is_err());
+    }
+
+    /// Level `l` from level `l - 1` as the module doc defines it, written plainly: sample
+    /// position per output index, `T` weights, clamped (edge-replicating) source indices, the
+    /// vertical pass rounded to 8 fractional bits, then the horizontal pass rounded once.
+    /// Level sizes come from level 0 (`level_size`), so the destination size is given.
+    fn reference_level(
+        src: &[u8],
+        (sw, sh): (usize, usize),
+        (dw, dh): (usize, usize),
+        scale: U16F16,
+    ) -> Vec<u8> {
+        let r = kernel_radius(scale);
+        let t = 2 * r + 2;
+        let (g, gsum) = binomial(r);
+        let s = u64::from(scale.to_bits());
+        let inv = ((1u64 << 32) + s / 2) / s;
+        let shift_v = u64::from(gsum.trailing_zeros());
+        let shift_h = shift_v + 16;
+        // Source index and the weights of output index `d`.
+        let taps = |d: usize, n: usize| -> Vec<(usize, u64)> {
+            let q = (((2 * d as u64 + 1) * inv) / 2).saturating_sub(32_768);
+            let (i, f) = ((q >> 16) as i64, (q >> 8) & 0xFF);
+            (0..t)
+                .map(|j| {
+                    let left = if j + 1 < t {
+                        u64::from(g[j]) * (256 - f)
+                    } else {
+                        0
+                    };
+                    let right = if j >= 1 { u64::from(g[j - 1]) * f } else { 0 };
+                    let at = (i - r as i64 + j as i64).clamp(0, n as i64 - 1) as usize;
+                    (at, left + right)
+                })
+                .collect()
+        };
+        let mut out = vec![0u8; dw * dh];
+        for dy in 0..dh {
+            let ty = taps(dy, sh);
+            let mid: Vec<u64> = (0..sw)
+                .map(|x| {
+                    let acc: u64 = ty
+                        .iter()
+                        .map(|&(y, w)| w * u64::from(src[y * sw + x]))
+                        .sum();
+                    ((acc + (1 << (shift_v - 1))) >> shift_v).min(65_535)
+                })
+                .collect();
+            for dx in 0..dw {
+                let acc: u64 = taps(dx, sw).iter().map(|&(x, w)| w * mid[x]).sum();
+                out[dy * dw + dx] = ((acc + (1 << (shift_h - 1))) >> shift_h).min(255) as u8;
+            }
+        }
+        out
+    }
+
+    /// The left border of the horizontal pass (output column 0 samples source column -1,
+    /// replicated) in a debug build, where a wrapped `ix - 1` would panic: known values, then
+    /// whole pyramids of small images against [`reference_level`], every scale's filter.
+    #[test]
+    fn left_border_matches_the_reference() {
+        // One row [100, 200, 40, 0, 0] at the default scale: level 1 is 3x1. Output 0 samples
+        // at Q16 position inv / 2 - 0.5 = 21845 (inv = 109226): column 0, fraction 85 / 256.
+        // Its taps are columns -1, 0, 1, 2, clamped to 0, 0, 1, 2, with the weights
+        // 256 - 85, 512 - 85, 256 + 85, 85 (sum 1024; every row is the same, so the vertical
+        // pass gives 256 p): (171 * 100 + 427 * 100 + 341 * 200 + 85 * 40) / 1024 = 128.3.
+        let img = [100u8, 200, 40, 0, 0];
+        let v = ImageView::packed(&img, 5, 1).unwrap();
+        let cfg = PyramidConfig {
+            levels: 2,
+            ..PyramidConfig::default()
+        };
+        let mut storage = vec![0u8; pyramid_storage_bytes(5, 1, 2, cfg.scale)];
+        let p = Pyramid::build(&v, &cfg, &mut storage).unwrap();
+        let l1 = p.level(1).unwrap();
+        assert_eq!((l1.width(), l1.height()), (3, 1));
+        assert_eq!(l1.get(0, 0), Some(128));
+        assert_eq!(
+            l1.data(),
+            &reference_level(&img, (5, 1), (3, 1), cfg.scale)[..]
+        );
+
+        for (w, h, seed) in [
+            (1, 1, 1u32),
+            (2, 2, 2),
+            (3, 5, 3),
+            (7, 4, 4),
+            (16, 9, 5),
+            (33, 17, 6),
+        ] {
+            let mut state = seed.wrapping_mul(0x9E37_79B9) | 1;
+            let img: Vec<u8> = (0..w * h)
+                .map(|_| {
+                    state ^= state << 13;
+                    state ^= state >> 17;
+                    state ^= state << 5;
+                    state as u8
+                })
+                .collect();
+            let v = ImageView::packed(&img, w, h).unwrap();
+            for scale in [0.3, 0.4, 0.45, 0.5, 0.58, 0.6, 0.75, 0.9] {
+                let cfg = PyramidConfig {
+                    levels: 4,
+                    scale: U16F16::from_num(scale),
+                };
+                let mut storage = vec![0u8; pyramid_storage_bytes(w, h, 4, cfg.scale)];
+                let p = Pyramid::build(&v, &cfg, &mut storage).unwrap();
+                for l in 1..4 {
+                    let (prev, lv) = (p.level(l - 1).unwrap(), p.level(l).unwrap());
+                    let want = reference_level(
+                        prev.data(),
+                        (prev.width(), prev.height()),
+                        (lv.width(), lv.height()),
+                        cfg.scale,
+                    );
+                    assert_eq!(lv.data(), &want[..], "{w}x{h} scale {scale} level {l}");
+                }
+            }
+        }
     }
 
     #[test]
