@@ -184,6 +184,15 @@ fn to_finer(p: i32, s_q16: i64) -> i32 {
     i32::try_from(v).unwrap_or(if v > 0 { i32::MAX } else { i32::MIN })
 }
 
+/// `x^2 + y^2` for `|x|, |y| < 2^32` (both callers' bound), in `u64`: each square is exact,
+/// and so is the sum up to 2^64 - 1, where it saturates. In `i64`, `x * x + y * y` already
+/// overflows at `|x| = |y| = 2^31` (2^62 + 2^62 = 2^63).
+#[inline]
+fn squared_length(x: i64, y: i64) -> u64 {
+    let (x, y) = (x.unsigned_abs(), y.unsigned_abs());
+    (x * x).saturating_add(y * y)
+}
+
 /// Result of tracking on one level.
 enum LevelOutcome {
     /// The estimate after iterating.
@@ -323,9 +332,10 @@ fn track_level<const W: usize, const T: usize>(
         if sx * sx + sy * sy < eps2 {
             break;
         }
-        // A step that undoes the previous one: settle in the middle and stop.
-        let (ux, uy) = (sx + prev_step.0, sy + prev_step.1);
-        if it > 0 && ux * ux + uy * uy < eps2 {
+        // A step that undoes the previous one: settle in the middle and stop. Steps are
+        // clamped to 2^30, so the sum is at most 2^31 an axis and its squared length, up to
+        // 2^63, needs u64 (in i64 it overflowed with both axes at 2^31).
+        if it > 0 && squared_length(sx + prev_step.0, sy + prev_step.1) < eps2.unsigned_abs() {
             nx = nx.saturating_sub(i32::try_from(sx / 2).unwrap_or(0));
             ny = ny.saturating_sub(i32::try_from(sy / 2).unwrap_or(0));
             break;
@@ -436,7 +446,10 @@ pub fn track_points(
             let back = track_point(next, prev, cfg, t.position, *p);
             let dx = i64::from(back.position.x.to_bits()) - i64::from(p.x.to_bits());
             let dy = i64::from(back.position.y.to_bits()) - i64::from(p.y.to_bits());
-            if back.status != TrackStatus::Tracked || dx * dx + dy * dy > fb * fb {
+            // |dx|, |dy| < 2^32: the squared distance can pass i64::MAX (see squared_length).
+            if back.status != TrackStatus::Tracked
+                || squared_length(dx, dy) > fb.unsigned_abs().pow(2)
+            {
                 t.status = TrackStatus::ForwardBackward;
             }
         }
@@ -446,4 +459,27 @@ pub fn track_points(
         *o = t;
     }
     Ok(tracked)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The squared lengths that the iteration and the forward-backward check compare: exact
+    /// where `i64` arithmetic overflowed (debug builds panicked there, release builds wrapped
+    /// to a negative length, which passed every `<` test).
+    #[test]
+    fn squared_length_does_not_overflow() {
+        assert_eq!(squared_length(3, -4), 25);
+        assert_eq!(squared_length(0, 0), 0);
+        // Two clamped steps of 2^30 in the same direction on both axes.
+        let s = 1i64 << 31;
+        assert_eq!(squared_length(s, -s), 1u64 << 63);
+        assert!(squared_length(s, s) > 655 * 655);
+        // The largest difference of two Q16 positions, on both axes: saturates.
+        let d = i64::from(i32::MAX) - i64::from(i32::MIN);
+        assert_eq!(squared_length(d, 0), (d as u64) * (d as u64));
+        assert_eq!(squared_length(d, d), u64::MAX);
+        assert!(squared_length(d, -d) > (1u64 << 62));
+    }
 }
