@@ -1,4 +1,6 @@
-//! Every capacity and parameter of the core, each with its default and unit.
+//! The capacities and parameters of the lower layers (image, features, flow, map), each with
+//! its default and unit; the tracker's own parameters are
+//! [`crate::tracking::TrackerConfig`], which gathers these.
 //!
 //! Capacities are `const`s so that buffer sizes are visible in types and in
 //! `memory-layout.md`; parameters are fields of small `Copy` structs whose `Default` is the
