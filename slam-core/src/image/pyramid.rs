@@ -856,15 +856,9 @@ mod tests {
             (16, 9, 5),
             (33, 17, 6),
         ] {
-            let mut state = seed.wrapping_mul(0x9E37_79B9) | 1;
-            let img: Vec<u8> = (0..w * h)
-                .map(|_| {
-                    state ^= state << 13;
-                    state ^= state >> 17;
-                    state ^= state << 5;
-                    state as u8
-                })
-                .collect();
+            let mut rng =
+                crate::geometry::random::XorShift32::new(seed.wrapping_mul(0x9E37_79B9) | 1);
+            let img: Vec<u8> = (0..w * h).map(|_| rng.next_u32() as u8).collect();
             let v = ImageView::packed(&img, w, h).unwrap();
             for scale in [0.3, 0.4, 0.45, 0.5, 0.58, 0.6, 0.75, 0.9] {
                 let cfg = PyramidConfig {
