@@ -140,6 +140,21 @@ pub fn depth_mm(depth: &crate::image::DepthImage, out: &mut Vec<u16>) {
     }));
 }
 
+/// A zeroed buffer of `bytes`, or an error naming `what` when the memory cannot be had (instead
+/// of the abort of `vec![0; n]`). The size is first reserved fallibly, then the buffer is
+/// allocated zeroed (which leaves untouched pages unmapped, unlike filling the reservation).
+fn zeroed_buffer(bytes: usize, what: &str) -> Result<Vec<u8>> {
+    let mut probe: Vec<u8> = Vec::new();
+    probe.try_reserve_exact(bytes).map_err(|e| {
+        Error::data(format!(
+            "{what}: cannot allocate {bytes} bytes ({} MiB): {e}; give a smaller size",
+            bytes >> 20
+        ))
+    })?;
+    drop(probe);
+    Ok(vec![0u8; bytes])
+}
+
 /// Builds the map of `dataset` and writes `bt` (and `cloud`, when given).
 pub fn run_map(
     dataset: &Dataset,
@@ -151,6 +166,8 @@ pub fn run_map(
     let cam = &dataset.camera;
     let (w, h) = (cam.width as usize, cam.height as usize);
     let n = options.max_frames.unwrap_or(usize::MAX).min(dataset.len());
+    // Before the tracking, so that a pool too large fails at once.
+    let mut pool = zeroed_buffer(options.pool_bytes, "the octree pool (--pool-mib)")?;
     let mut warnings = Vec::new();
     // Per frame: the pose (world from camera) and whether it is a cloud keyframe.
     let (poses, pose_source): (Vec<Option<FramePose>>, String) = if options.gt_poses {
@@ -187,7 +204,6 @@ pub fn run_map(
         ));
     }
 
-    let mut pool = vec![0u8; options.pool_bytes];
     let mut tree =
         Octree::new(&mut pool, &options.octree).map_err(|e| Error::data(format!("octree: {e}")))?;
     let mut set_buf = vec![0u8; update_set_storage_bytes(options.set_entries)];

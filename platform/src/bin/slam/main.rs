@@ -69,17 +69,17 @@ struct MapArgs {
     /// Use at most this many frames.
     #[arg(long, value_name = "N")]
     frames: Option<usize>,
-    /// Insert every K-th frame into the octree.
-    #[arg(long, value_name = "K", default_value_t = 1)]
+    /// Insert every K-th frame into the octree (K >= 1).
+    #[arg(long, value_name = "K", default_value_t = 1, value_parser = at_least_one)]
     frame_step: usize,
     /// Insert one pixel in S along each axis.
     #[arg(long, value_name = "S", default_value_t = 1)]
     pixel_step: usize,
-    /// With --gt-poses, the cloud's keyframes are every K-th frame.
-    #[arg(long, value_name = "K", default_value_t = 10)]
+    /// With --gt-poses, the cloud's keyframes are every K-th frame (K >= 1).
+    #[arg(long, value_name = "K", default_value_t = 10, value_parser = at_least_one)]
     keyframe_every: usize,
-    /// Size of the octree's node pool, MiB.
-    #[arg(long, value_name = "MIB", default_value_t = 256)]
+    /// Size of the octree's node pool, MiB (1 to 1048576).
+    #[arg(long, value_name = "MIB", default_value_t = 256, value_parser = pool_mib)]
     pool_mib: usize,
     /// Print JSON instead of a table.
     #[arg(long)]
@@ -99,6 +99,29 @@ struct RunArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
+}
+
+/// A count flag that must be at least 1 (`--frame-step`, `--keyframe-every`).
+fn at_least_one(s: &str) -> std::result::Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) => Err("expected an integer of at least 1, found 0".to_string()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("expected an integer of at least 1 ({e})")),
+    }
+}
+
+/// The largest `--pool-mib`: 1 TiB, whose byte count fits a 64-bit `usize`.
+const POOL_MIB_MAX: usize = 1 << 20;
+
+/// `--pool-mib`: 1 to [`POOL_MIB_MAX`] MiB, and no more than the address space holds in bytes.
+fn pool_mib(s: &str) -> std::result::Result<usize, String> {
+    let max = POOL_MIB_MAX.min(usize::MAX >> 20);
+    let range = || format!("expected a size in MiB from 1 to {max}");
+    match s.parse::<usize>() {
+        Ok(n) if (1..=max).contains(&n) => Ok(n),
+        Ok(n) => Err(format!("{}, found {n}", range())),
+        Err(e) => Err(format!("{} ({e})", range())),
+    }
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -373,7 +396,7 @@ fn map(args: &MapArgs) -> Result<()> {
         pixel_step: args.pixel_step,
         keyframe_every: args.keyframe_every,
         cloud_voxel_m: f64::from(args.resolution),
-        pool_bytes: args.pool_mib.max(1) << 20,
+        pool_bytes: args.pool_mib << 20,
         ..MapOptions::default()
     };
     let bar = progress_bar(dataset.len() as u64);
