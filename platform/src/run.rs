@@ -25,7 +25,7 @@ use slam_core::{
     Clock, FrameOutput, PinholeCamera, Tracker, TrackerConfig, TrackerResources, TrackingState,
 };
 
-use crate::dataset::Dataset;
+use crate::dataset::{Dataset, Layout};
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, EvalOptions, EvalReport};
 use crate::pose::isometry_from_pose;
@@ -77,6 +77,9 @@ pub struct RunSummary {
     pub keyframes: Trajectory,
     /// Evaluation against the dataset's ground truth, when it has one.
     pub report: Option<EvalReport>,
+    /// Why there is no `report` although the dataset has ground truth (too few poses, no
+    /// pairs in time, ...); `None` when there is a report or no ground truth.
+    pub not_evaluated: Option<String>,
     /// Warnings for people (distortion ignored, ...).
     pub warnings: Vec<String>,
 }
@@ -102,6 +105,45 @@ impl RunSummary {
     }
 }
 
+/// An error when no frame of `dataset` has a depth image: the tracker is RGB-D only, so such a
+/// folder (KITTI, a TUM folder without `depth.txt` or whose `depth.txt` matches no image)
+/// cannot be tracked.
+fn untrackable(dataset: &Dataset) -> Result<()> {
+    if dataset.frames.iter().any(|f| f.depth.is_some()) {
+        return Ok(());
+    }
+    let root = &dataset.root;
+    let why = match dataset.layout {
+        Layout::Tum => {
+            let list = root.join("depth.txt");
+            if list.is_file() {
+                format!(
+                    "{}: no depth image listed within 0.02 s of an image of rgb.txt \
+                     (expected lines `timestamp depth/FILE.png`)",
+                    list.display()
+                )
+            } else {
+                format!(
+                    "{}: not found (expected the depth image list)",
+                    list.display()
+                )
+            }
+        }
+        Layout::Kitti => format!(
+            "{}: a KITTI odometry folder has no depth images",
+            root.display()
+        ),
+        Layout::SevenScenes => format!(
+            "{}: no frame-XXXXXX.depth.png next to the colour images",
+            root.display()
+        ),
+    };
+    Err(Error::data(format!(
+        "{why}; the tracker is RGB-D only and needs a depth image per frame, so this folder \
+         cannot be tracked"
+    )))
+}
+
 /// Runs the tracker over `dataset` (at most `max_frames` frames), calling `progress` after
 /// each frame.
 pub fn run_dataset(
@@ -120,6 +162,7 @@ pub fn run_dataset(
             cam.distortion
         ));
     }
+    untrackable(dataset)?;
     let camera = PinholeCamera::new(cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
     let cfg = TrackerConfig::new(w, h);
     let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(w, h, &cfg.pyramid)];
@@ -182,16 +225,35 @@ pub fn run_dataset(
     }
     let trajectory = Trajectory::from_poses(poses);
     let keyframes = Trajectory::from_poses(kfs);
-    let report = if dataset.ground_truth.is_empty() || trajectory.len() < 2 {
-        None
+    let gt = dataset.ground_truth.len();
+    let (report, not_evaluated) = if gt == 0 {
+        (None, None)
+    } else if trajectory.len() < 2 {
+        (
+            None,
+            Some(format!(
+                "not evaluated: the run gave {} pose{} of {} frame{}, 2 are needed (the ground truth has {gt} poses)",
+                trajectory.len(),
+                if trajectory.len() == 1 { "" } else { "s" },
+                frames.len(),
+                if frames.len() == 1 { "" } else { "s" },
+            )),
+        )
     } else {
-        evaluate(&dataset.ground_truth, &trajectory, &EvalOptions::default()).ok()
+        match evaluate(&dataset.ground_truth, &trajectory, &EvalOptions::default()) {
+            Ok(r) => (Some(r), None),
+            Err(e) => (None, Some(format!("not evaluated: {e}"))),
+        }
     };
+    if let Some(why) = &not_evaluated {
+        warnings.push(format!("{}: ATE and RPE {why}", dataset.root.display()));
+    }
     Ok(RunSummary {
         frames,
         trajectory,
         keyframes,
         report,
+        not_evaluated,
         warnings,
     })
 }

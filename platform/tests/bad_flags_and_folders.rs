@@ -118,3 +118,132 @@ fn map_count_and_pool_flags_out_of_range_are_errors_naming_the_flag() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(bt.is_file());
 }
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).to_string()
+}
+
+#[test]
+fn run_on_a_folder_without_depth_is_an_error_naming_it() {
+    let dir = common::scratch("run-no-depth");
+    let seq = synth(&dir, "room", 3);
+    let out = dir.join("out");
+
+    // TUM without depth.txt.
+    let depth_list = seq.join("depth.txt");
+    let listed = std::fs::read_to_string(&depth_list).unwrap();
+    std::fs::remove_file(&depth_list).unwrap();
+    let o = slam(&["run", "--tum", s(&seq), "--out", s(&out)]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!(
+            "error: {}: not found (expected the depth image list); the tracker is RGB-D only",
+            depth_list.display()
+        )) && err.contains("cannot be tracked"),
+        "{err}"
+    );
+    assert!(!out.exists());
+
+    // An empty depth.txt, and one whose stamps match no image.
+    let shifted: String = listed
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            let (t, file) = l.split_once(' ').unwrap();
+            format!("{} {file}\n", t.parse::<f64>().unwrap() + 100.0)
+        })
+        .collect();
+    for body in [String::new(), shifted] {
+        std::fs::write(&depth_list, body).unwrap();
+        let o = slam(&["run", s(&seq), "--out", s(&out)]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(
+            err.contains(&format!(
+                "error: {}: no depth image listed within 0.02 s of an image of rgb.txt",
+                depth_list.display()
+            )) && err.contains("cannot be tracked"),
+            "{err}"
+        );
+    }
+    std::fs::write(&depth_list, listed).unwrap();
+
+    // A KITTI folder (gray images, no depth) made of the same images.
+    let kitti = dir.join("kitti");
+    std::fs::create_dir_all(kitti.join("image_0")).unwrap();
+    for i in 0..3 {
+        let rgb = std::fs::read_dir(seq.join("rgb"))
+            .unwrap()
+            .flatten()
+            .map(|e| e.path())
+            .nth(i)
+            .unwrap();
+        std::fs::copy(rgb, kitti.join(format!("image_0/{i:06}.png"))).unwrap();
+    }
+    std::fs::write(kitti.join("times.txt"), "0.0\n0.1\n0.2\n").unwrap();
+    std::fs::write(
+        kitti.join("calib.txt"),
+        "P0: 100 0 80 0 0 100 60 0 0 0 1 0\n",
+    )
+    .unwrap();
+    std::fs::write(
+        kitti.join("poses.txt"),
+        "1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 0.1 0 1 0 0 0 0 1 0\n1 0 0 0.2 0 1 0 0 0 0 1 0\n",
+    )
+    .unwrap();
+    let o = slam(&["run", s(&kitti), "--out", s(&out)]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!(
+            "error: {}: a KITTI odometry folder has no depth images; the tracker is RGB-D only",
+            kitti.display()
+        )),
+        "{err}"
+    );
+    // `slam map` with the tracker says the same.
+    let o = slam(&["map", s(&kitti), "--out", s(&dir.join("k.bt"))]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("a KITTI odometry folder has no depth images"));
+    assert!(!out.exists());
+}
+
+#[test]
+fn run_frames_zero_is_a_flag_error_and_too_few_poses_are_not_no_ground_truth() {
+    let dir = common::scratch("run-few-poses");
+    let seq = synth(&dir, "room", 3);
+    let out = dir.join("out");
+    let o = slam(&["run", s(&seq), "--frames", "0", "--out", s(&out)]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(
+            "invalid value '0' for '--frames <N>': expected an integer of at least 1, found 0"
+        ),
+        "{err}"
+    );
+    assert!(!out.exists());
+
+    // One frame: one pose, which cannot be evaluated against the 3 of the ground truth.
+    let o = slam(&["run", s(&seq), "--frames", "1", "--out", s(&out)]);
+    let (text, err) = (stdout(&o), stderr(&o));
+    assert!(o.status.success(), "{err}");
+    let why = "not evaluated: the run gave 1 pose of 1 frame, 2 are needed (the ground truth has 3 poses)";
+    assert!(
+        text.contains(&format!("ATE               {why}\n")),
+        "{text}"
+    );
+    assert!(!text.contains("no ground truth"), "{text}");
+    assert!(
+        err.contains(&format!("warning: {}: ATE and RPE {why}", seq.display())),
+        "{err}"
+    );
+
+    // Without ground truth, the line is as before.
+    std::fs::remove_file(seq.join("groundtruth.txt")).unwrap();
+    let o = slam(&["run", s(&seq), "--frames", "1", "--out", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("ATE               no ground truth\n"));
+    assert!(!stderr(&o).contains("not evaluated"));
+}

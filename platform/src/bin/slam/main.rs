@@ -93,15 +93,16 @@ struct RunArgs {
     /// Output folder for trajectory.txt, keyframes.txt and stats.csv.
     #[arg(long, value_name = "DIR", default_value = "slam-run-out")]
     out: PathBuf,
-    /// Process at most this many frames.
-    #[arg(long, value_name = "N")]
+    /// Process at most this many frames (N >= 1).
+    #[arg(long, value_name = "N", value_parser = at_least_one)]
     frames: Option<usize>,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
 }
 
-/// A count flag that must be at least 1 (`--frame-step`, `--keyframe-every`).
+/// A count flag that must be at least 1 (`slam run --frames`, `--frame-step`,
+/// `--keyframe-every`).
 fn at_least_one(s: &str) -> std::result::Result<usize, String> {
     match s.parse::<usize>() {
         Ok(0) => Err("expected an integer of at least 1, found 0".to_string()),
@@ -371,7 +372,15 @@ fn run(args: &RunArgs) -> Result<()> {
                     r.rpe.rot.rmse.to_degrees()
                 );
             }
-            None => s += "ATE               no ground truth\n",
+            None => {
+                s += &format!(
+                    "ATE               {}\n",
+                    summary
+                        .not_evaluated
+                        .as_deref()
+                        .unwrap_or("no ground truth")
+                );
+            }
         }
         for f in &files {
             s += &format!("wrote             {}\n", f.display());
