@@ -188,14 +188,29 @@ pub fn run_dataset(
         let img = ImageView::packed(&f.gray.data, w, h)
             .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
         let depth = match &f.depth {
-            Some(d) if (d.width as usize, d.height as usize) == (w, h) => {
+            Some(d) if (d.width as usize, d.height as usize) != (w, h) => {
+                let r = &dataset.frames[i];
+                let file = r.depth.as_deref().unwrap_or(&r.image);
+                return Err(Error::invalid(
+                    file,
+                    format!(
+                        "depth image is {}x{}, expected {w}x{h} like the colour image {} \
+                         (frame {i}, t = {:.6})",
+                        d.width,
+                        d.height,
+                        r.image.display(),
+                        f.stamp
+                    ),
+                ));
+            }
+            Some(d) => {
                 crate::mapping::depth_mm(d, &mut depth_mm);
                 Some(
                     DepthView::new(&depth_mm, w, h, w, 1000, None)
                         .map_err(|e| Error::data(format!("{}: {e}", where_())))?,
                 )
             }
-            _ => None,
+            None => None,
         };
         let t0 = Instant::now();
         let out = tracker

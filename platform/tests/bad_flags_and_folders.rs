@@ -247,3 +247,51 @@ fn run_frames_zero_is_a_flag_error_and_too_few_poses_are_not_no_ground_truth() {
     assert!(stdout(&o).contains("ATE               no ground truth\n"));
     assert!(!stderr(&o).contains("not evaluated"));
 }
+
+#[test]
+fn run_with_a_depth_image_of_another_size_is_an_error_naming_the_frame() {
+    let dir = common::scratch("run-depth-size");
+    let seq = synth(&dir, "room", 3);
+    let small = dir.join("small");
+    // The second file of `d/sub`.
+    let name = |d: &Path, sub: &str| {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(d.join(sub))
+            .unwrap()
+            .flatten()
+            .map(|e| e.path())
+            .collect();
+        v.sort();
+        v[1].clone()
+    };
+    let o = slam(&[
+        "synth",
+        "--preset",
+        "room-static",
+        "--frames",
+        "3",
+        "--width",
+        "80",
+        "--height",
+        "60",
+        "--out",
+        s(&small),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The second frame's depth replaced by one of 80x60.
+    let depth = name(&seq, "depth");
+    std::fs::copy(name(&small, "depth"), &depth).unwrap();
+    let rgb = name(&seq, "rgb");
+    let out = dir.join("out");
+    let o = slam(&["run", s(&seq), "--out", s(&out)]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!(
+            "error: {}: depth image is 80x60, expected 160x120 like the colour image {} (frame 1, t = ",
+            depth.display(),
+            rgb.display()
+        )),
+        "{err}"
+    );
+    assert!(!out.exists());
+}
