@@ -20,22 +20,7 @@ fn stderr(o: &Output) -> String {
 
 /// A small synthetic TUM sequence (160x120, with depth and ground truth) in `dir/name`.
 fn synth(dir: &Path, name: &str, frames: usize) -> PathBuf {
-    let seq = dir.join(name);
-    let o = slam(&[
-        "synth",
-        "--preset",
-        "room-static",
-        "--frames",
-        &frames.to_string(),
-        "--width",
-        "160",
-        "--height",
-        "120",
-        "--out",
-        seq.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    seq
+    common::room_static(&dir.join(name), frames, Some((160, 120)))
 }
 
 fn s(p: &Path) -> &str {
@@ -263,20 +248,7 @@ fn run_with_a_depth_image_of_another_size_is_an_error_naming_the_frame() {
         v.sort();
         v[1].clone()
     };
-    let o = slam(&[
-        "synth",
-        "--preset",
-        "room-static",
-        "--frames",
-        "3",
-        "--width",
-        "80",
-        "--height",
-        "60",
-        "--out",
-        s(&small),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    common::room_static(&small, 3, Some((80, 60)));
     // The second frame's depth replaced by one of 80x60.
     let depth = name(&seq, "depth");
     std::fs::copy(name(&small, "depth"), &depth).unwrap();

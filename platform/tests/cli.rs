@@ -174,16 +174,7 @@ fn run_camera_wins_over_a_camera_txt_of_another_tool() {
     let dir = common::scratch("cli-run-camera");
     let seq = dir.join("seq");
     let s = seq.to_str().unwrap();
-    let o = slam(&[
-        "synth",
-        "--preset",
-        "room-static",
-        "--frames",
-        "3",
-        "--out",
-        s,
-    ]);
-    assert!(o.status.success(), "{}", text(&o).1);
+    common::room_static(&seq, 3, None);
     write(&seq, "camera.txt", "fx=525 fy=525 cx=319.5 cy=239.5\n");
 
     let out = dir.join("out");

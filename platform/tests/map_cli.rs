@@ -28,20 +28,7 @@ fn slam_map_with_ground_truth_and_tracked_poses() {
     let dir = common::scratch("map-cli");
     let seq = dir.join("room");
     let seq_s = seq.to_str().unwrap();
-    let (ok, _, err) = slam(&[
-        "synth",
-        "--preset",
-        "room-static",
-        "--frames",
-        "60",
-        "--width",
-        "320",
-        "--height",
-        "240",
-        "--out",
-        seq_s,
-    ]);
-    assert!(ok, "{err}");
+    common::room_static(&seq, 60, Some((320, 240)));
     let bt = dir.join("gt.bt");
     let ply = dir.join("gt.ply");
     let (ok, out, err) = slam(&[
@@ -149,20 +136,7 @@ fn slam_map_with_ground_truth_and_tracked_poses() {
 fn slam_map_without_ground_truth_refuses_gt_poses() {
     let dir = common::scratch("map-cli-nogt");
     let seq = dir.join("room");
-    let (ok, _, err) = slam(&[
-        "synth",
-        "--preset",
-        "room-static",
-        "--frames",
-        "3",
-        "--width",
-        "64",
-        "--height",
-        "48",
-        "--out",
-        seq.to_str().unwrap(),
-    ]);
-    assert!(ok, "{err}");
+    common::room_static(&seq, 3, Some((64, 48)));
     std::fs::remove_file(seq.join("groundtruth.txt")).unwrap();
     let (ok, _, err) = slam(&[
         "map",

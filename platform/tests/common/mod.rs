@@ -1,8 +1,8 @@
 //! Helpers shared by the integration tests: the shared real data, a seeded Gaussian generator,
-//! trajectory perturbations and scratch folders.
+//! trajectory perturbations, scratch folders and small rendered sequences.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use platform::trajectory::{StampedPose, Trajectory};
@@ -39,6 +39,35 @@ pub fn scratch(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
+}
+
+/// Renders `frames` frames of the `room-static` preset (at `size` pixels, or the preset's
+/// 640x480) into `out` with the `slam synth` binary: a TUM folder with depth and ground truth.
+/// Panics with `slam`'s stderr when it fails.
+pub fn room_static(out: &Path, frames: usize, size: Option<(u32, u32)>) -> PathBuf {
+    let frames = frames.to_string();
+    let mut args = vec!["synth".to_string(), "--preset".into(), "room-static".into()];
+    args.extend(["--frames".to_string(), frames]);
+    if let Some((w, h)) = size {
+        args.extend([
+            "--width".to_string(),
+            w.to_string(),
+            "--height".into(),
+            h.to_string(),
+        ]);
+    }
+    args.extend(["--out".to_string(), out.display().to_string()]);
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_slam"))
+        .args(&args)
+        .output()
+        .expect("run slam synth");
+    assert!(
+        o.status.success(),
+        "slam {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    out.to_path_buf()
 }
 
 /// Reads a shared ground-truth file.
