@@ -276,7 +276,6 @@ pub fn create_keyframe<F: FrameAccess, const N: usize, const K: usize>(
     let Some(kf) = keyframes.push_slot(src.frame, src.world_from_camera) else {
         return false;
     };
-    set.clear();
     for (k, _) in src.keypoints.iter().zip(usable.iter()).filter(|(_, &m)| m) {
         let (px, py) = (k.x.to_num::<f32>(), k.y.to_num::<f32>());
         let (Some(z), Some(descriptor)) = (
@@ -287,24 +286,38 @@ pub fn create_keyframe<F: FrameAccess, const N: usize, const K: usize>(
         };
         let p_cam = src.camera.unproject([px, py], z);
         let world = src.world_from_camera.transform_array(p_cam);
-        // Indices below N, and N <= u16::MAX (checked when the tracker is made).
-        let Ok(index) = u16::try_from(kf.points.len()) else {
-            break;
-        };
-        let pixel = Point2::new(k.x, k.y);
         let point = MapPoint {
             world,
-            pixel,
+            pixel: Point2::new(k.x, k.y),
             angle: k.angle,
             level: k.level,
             descriptor,
         };
-        // The keyframe and the set both hold N points, and get one per usable keypoint.
-        if kf.points.push(point).is_ok() {
-            let _ = set.push(index, pixel, pixel, world);
+        // The keyframe holds N points, one per usable keypoint.
+        if kf.points.push(point).is_err() {
+            break;
         }
     }
+    track_keyframe_points(kf, set);
     true
+}
+
+/// Starts `set` (cleared first) on every point of `keyframe`, each at its keyframe pixel: the
+/// points to track into the frame after the keyframe's.
+pub fn track_keyframe_points<const N: usize>(
+    keyframe: &Keyframe<N>,
+    set: &mut CorrespondenceSet<N>,
+) {
+    set.clear();
+    for (i, mp) in keyframe.points.iter().enumerate() {
+        // Indices below N <= u16::MAX (checked when the tracker is made); the set holds N.
+        let Ok(index) = u16::try_from(i) else {
+            break;
+        };
+        if !set.push(index, mp.pixel, mp.pixel, mp.world) {
+            break;
+        }
+    }
 }
 
 #[cfg(test)]

@@ -30,6 +30,7 @@ pub mod keyframe;
 pub mod output;
 pub mod pose;
 pub mod predict;
+pub mod reference;
 pub mod relocalise;
 pub mod resources;
 pub mod tracker;

@@ -33,7 +33,7 @@ impl TrackingState {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct StageCounts {
-    /// Keypoints detected (keyframes and relocalisation only).
+    /// Keypoints detected (keyframes, relocalisation and the reference prior only).
     pub detected: usize,
     /// Points given to the flow.
     pub to_track: usize,
@@ -60,7 +60,8 @@ pub struct StageTimes {
     pub cull_ns: u64,
     /// PnP.
     pub pnp_ns: u64,
-    /// Keyframe creation or relocalisation (detection, descriptors, matching).
+    /// Keyframe creation, relocalisation, or the reference prior of a frame without a measured
+    /// velocity (detection, descriptors, matching).
     pub keyframe_ns: u64,
 }
 

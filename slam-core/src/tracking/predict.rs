@@ -14,19 +14,29 @@ use crate::tracking::correspondence::CorrespondenceSet;
 pub struct MotionModel {
     /// The last frame-to-frame motion, `camera_from_world(t) * camera_from_world(t-1)^-1`.
     velocity: Pose,
+    /// Whether `velocity` was measured (false after initialisation and relocalisation, when
+    /// the prediction is "no motion" for want of a better one).
+    known: bool,
 }
 
 impl Default for MotionModel {
     fn default() -> Self {
-        Self::STILL
+        Self::UNKNOWN
     }
 }
 
 impl MotionModel {
-    /// No motion (after initialisation and relocalisation).
-    pub const STILL: MotionModel = MotionModel {
+    /// No motion measured yet (after initialisation and relocalisation): the prediction is
+    /// the last pose, and [`MotionModel::is_known`] says it is a guess.
+    pub const UNKNOWN: MotionModel = MotionModel {
         velocity: Pose::IDENTITY,
+        known: false,
     };
+
+    /// Whether the velocity was measured between two tracked frames.
+    pub fn is_known(&self) -> bool {
+        self.known
+    }
 
     /// The predicted `camera_from_world` of the next frame, from that of the last one.
     pub fn predict(&self, camera_from_world: &Pose) -> Pose {
@@ -36,6 +46,7 @@ impl MotionModel {
     /// Takes the motion from `previous` to `current` (both `camera_from_world`).
     pub fn update(&mut self, previous: &Pose, current: &Pose) {
         self.velocity = current.compose(&previous.inverse());
+        self.known = true;
     }
 }
 

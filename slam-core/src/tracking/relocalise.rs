@@ -14,7 +14,7 @@ use crate::geometry::se3::Pose;
 use crate::geometry::Point2;
 use crate::image::{FrameAccess, Pyramid};
 use crate::tracking::correspondence::CorrespondenceSet;
-use crate::tracking::keyframe::Keyframes;
+use crate::tracking::keyframe::{Keyframe, Keyframes};
 use crate::tracking::pose::{pose_accepted, solve_pose};
 
 /// A described keypoint of the frame being relocalised: its descriptor and level-0 pixel.
@@ -32,6 +32,31 @@ pub fn describe_frame<F: FrameAccess, const N: usize>(
         if let Some(d) = describe_keypoint(pyramid, k) {
             // At most N keypoints are taken, so this fits.
             let _ = out.push((d, Point2::new(k.x, k.y)));
+        }
+    }
+}
+
+/// Fills `set` (cleared first) with the matches of `descriptors` among `keyframe`'s points:
+/// for each descriptor, its best match by Hamming distance under `matching`'s threshold and
+/// ratio test, as a correspondence from the keyframe point to the descriptor's pixel.
+pub fn match_keyframe<const N: usize>(
+    descriptors: &[FrameDescriptor],
+    keyframe: &Keyframe<N>,
+    matching: &MatchConfig,
+    set: &mut CorrespondenceSet<N>,
+) {
+    set.clear();
+    for (d, pixel) in descriptors {
+        let candidates = keyframe.points.iter().map(|mp| &mp.descriptor);
+        let Some(j) = best_match(d, candidates, matching) else {
+            continue;
+        };
+        let (Some(mp), Ok(landmark)) = (keyframe.points.get(j), u16::try_from(j)) else {
+            continue;
+        };
+        // At most one match per descriptor, and the set holds N: a full set ends the matching.
+        if !set.push(landmark, mp.pixel, *pixel, mp.world) {
+            break;
         }
     }
 }
@@ -74,18 +99,7 @@ pub fn relocalise<const N: usize, const K: usize>(
         inliers: 0,
     };
     for kf in keyframes.iter() {
-        set.clear();
-        for (d, pixel) in descriptors {
-            let candidates = kf.points.iter().map(|mp| &mp.descriptor);
-            let Some(j) = best_match(d, candidates, params.matching) else {
-                continue;
-            };
-            let (Some(mp), Ok(landmark)) = (kf.points.get(j), u16::try_from(j)) else {
-                continue;
-            };
-            // At most one match per descriptor, and at most N descriptors.
-            let _ = set.push(landmark, mp.pixel, *pixel, mp.world);
-        }
+        match_keyframe(descriptors, kf, params.matching, set);
         if let Some(r) = solve_pose(set, params.camera, None, params.pnp) {
             if pose_accepted(&r, params.min_inliers) && r.inliers > best.inliers {
                 best = Relocalisation {

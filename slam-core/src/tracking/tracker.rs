@@ -32,6 +32,7 @@ use crate::tracking::keyframe::{create_keyframe, need_new_keyframe, Keyframe, Ke
 use crate::tracking::output::{FrameOutput, StageCounts, StageTimes, TrackingState};
 use crate::tracking::pose::{pose_accepted, solve_pose};
 use crate::tracking::predict::{predict, MotionModel};
+use crate::tracking::reference::reference_prior;
 use crate::tracking::relocalise::{describe_frame, relocalise, RelocaliseParams};
 use crate::tracking::resources::{tracker_pixel_bytes, TrackerBuffers, TrackerResources};
 use crate::Error;
@@ -142,7 +143,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
             buf,
             state: TrackingState::Initialising,
             camera_from_world: Pose::IDENTITY,
-            motion: MotionModel::STILL,
+            motion: MotionModel::UNKNOWN,
             frame: 0,
         })
     }
@@ -209,7 +210,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
                 if made {
                     keyframe = true;
                     self.camera_from_world = Pose::IDENTITY;
-                    self.motion = MotionModel::STILL;
+                    self.motion = MotionModel::UNKNOWN;
                     self.state = TrackingState::Tracking;
                     Some(Pose::IDENTITY)
                 } else {
@@ -233,7 +234,9 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
                                 keyframe = self.create_keyframe(d, cfw.inverse(), &mut counts);
                             }
                         }
-                        times.keyframe_ns = clock.now_ns().saturating_sub(t);
+                        times.keyframe_ns = times
+                            .keyframe_ns
+                            .saturating_add(clock.now_ns().saturating_sub(t));
                         Some(cfw)
                     }
                     None => {
@@ -250,7 +253,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
                 match pose {
                     Some(cfw) => {
                         self.camera_from_world = cfw;
-                        self.motion = MotionModel::STILL;
+                        self.motion = MotionModel::UNKNOWN;
                         self.state = TrackingState::Relocalised;
                         if let Some(d) = depth {
                             keyframe = self.create_keyframe(d, cfw.inverse(), &mut counts);
@@ -272,19 +275,24 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
 
     /// An ordinary frame (ORB-SLAM's `TrackWithMotionModel`): predict, flow, cull by
     /// orientation, gate, solve the pose, each a stage over the correspondence set, which then
-    /// holds the pose's inliers for the next frame. `None` when there is no keyframe, the flow
-    /// fails, or the pose is not accepted.
+    /// holds the pose's inliers for the next frame. Without a measured velocity (the frame
+    /// after a keyframe of initialisation or relocalisation), the prediction comes from
+    /// [`reference_prior`] instead when it finds one. `None` when there is no keyframe, the
+    /// flow fails, or the pose is not accepted.
     fn track_with_motion_model(
         &mut self,
         counts: &mut StageCounts,
         times: &mut StageTimes,
         clock: &mut impl Clock,
     ) -> Option<Pose> {
+        let t = clock.now_ns();
+        let prior = self.reference_prior(counts);
+        times.keyframe_ns = clock.now_ns().saturating_sub(t);
         let cfg = &self.cfg;
         let buf = &mut *self.buf;
         let keyframe = buf.keyframes.newest()?;
         let set = &mut buf.correspondences;
-        let predicted = self.motion.predict(&self.camera_from_world);
+        let predicted = prior.unwrap_or_else(|| self.motion.predict(&self.camera_from_world));
         predict(set, &self.camera, &predicted);
         counts.to_track = set.len();
         let t0 = clock.now_ns();
@@ -311,6 +319,30 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         // The inliers carry on to the next frame.
         set.retain_passed();
         Some(r.camera_from_world)
+    }
+
+    /// The prior of a frame without a measured velocity whose previous frame is the newest
+    /// keyframe: descriptor matches to that keyframe and PnP ([`reference_prior`]). `None`
+    /// (with no work done) when the velocity is known or the previous frame is not the
+    /// keyframe, and when the matches give no pose.
+    fn reference_prior(&mut self, counts: &mut StageCounts) -> Option<Pose> {
+        let previous = self.frame.wrapping_sub(1);
+        let newest = self.buf.keyframes.newest().map(|k| k.frame);
+        if self.motion.is_known() || newest != Some(previous) {
+            return None;
+        }
+        counts.detected = self.detect();
+        let buf = &mut *self.buf;
+        let keyframe = buf.keyframes.newest()?;
+        reference_prior(
+            &buf.keypoints,
+            &self.cur,
+            keyframe,
+            &self.camera,
+            &self.cfg,
+            &mut buf.descriptors,
+            &mut buf.correspondences,
+        )
     }
 
     /// Detects keypoints on the current pyramid; returns how many (0 on a detector error).
