@@ -26,6 +26,7 @@ pub mod image;
 pub mod mapping;
 pub mod pose;
 pub mod run;
+pub mod sweep;
 pub mod synth;
 pub mod trajectory;
 

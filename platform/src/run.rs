@@ -164,29 +164,18 @@ pub fn run_dataset(
     }
     untrackable(dataset)?;
     let camera = PinholeCamera::new(cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
-    let cfg = TrackerConfig::new(w, h);
-    let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(w, h, &cfg.pyramid)];
-    let mut resources = Box::new(HostResources::with_pixels(pixels));
-    let mut tracker: HostTracker<'_> = Tracker::new(&mut resources, cfg, camera)
-        .map_err(|e| Error::data(format!("{}: {e}", dataset.root.display())))?;
-    let mut clock = HostClock(Instant::now());
     let n = max_frames.unwrap_or(usize::MAX).min(dataset.len());
-    let mut frames = Vec::with_capacity(n);
-    let mut poses = Vec::new();
-    let mut kfs = Vec::new();
     let mut depth_mm: Vec<u16> = Vec::new();
-    for i in 0..n {
+    let mut load = |i: usize| -> Result<HostFrame> {
         let f = dataset.load_frame(i, true)?;
         let (fw, fh) = (f.gray.width as usize, f.gray.height as usize);
-        let where_ = || format!("{} frame {i} (t = {:.6})", dataset.root.display(), f.stamp);
         if (fw, fh) != (w, h) {
             return Err(Error::data(format!(
-                "{}: image is {fw}x{fh}, expected {w}x{h} as the camera says",
-                where_()
+                "{} frame {i} (t = {:.6}): image is {fw}x{fh}, expected {w}x{h} as the camera says",
+                dataset.root.display(),
+                f.stamp
             )));
         }
-        let img = ImageView::packed(&f.gray.data, w, h)
-            .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
         let depth = match &f.depth {
             Some(d) if (d.width as usize, d.height as usize) != (w, h) => {
                 let r = &dataset.frames[i];
@@ -205,41 +194,31 @@ pub fn run_dataset(
             }
             Some(d) => {
                 crate::mapping::depth_mm(d, &mut depth_mm);
-                Some(
-                    DepthView::new(&depth_mm, w, h, w, 1000, None)
-                        .map_err(|e| Error::data(format!("{}: {e}", where_())))?,
-                )
+                Some(std::mem::take(&mut depth_mm))
             }
             None => None,
         };
-        let t0 = Instant::now();
-        let out = tracker
-            .process(&Frame::new(img, depth), &mut clock)
-            .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
-        let seconds = t0.elapsed().as_secs_f64();
-        if let Some(p) = &out.world_from_camera {
-            let iso = isometry_from_pose(p);
-            poses.push(StampedPose {
-                stamp: f.stamp,
-                pose: iso,
-            });
-            if out.keyframe {
-                kfs.push(StampedPose {
-                    stamp: f.stamp,
-                    pose: iso,
-                });
-            }
-        }
-        frames.push(FrameRecord {
-            index: i,
+        Ok(HostFrame {
             stamp: f.stamp,
-            output: out,
-            seconds,
-        });
-        progress(i + 1, n);
-    }
-    let trajectory = Trajectory::from_poses(poses);
-    let keyframes = Trajectory::from_poses(kfs);
+            gray: f.gray.data,
+            depth,
+            depth_units_per_metre: 1000,
+        })
+    };
+    let place =
+        |i: usize, stamp: f64| format!("{} frame {i} (t = {stamp:.6})", dataset.root.display());
+    let name = dataset.root.display().to_string();
+    let source = FrameSource {
+        name: &name,
+        load: &mut load,
+        place: &place,
+    };
+    let tracked = track_frames(camera, TrackerConfig::new(w, h), n, source, progress)?;
+    let Tracked {
+        frames,
+        trajectory,
+        keyframes,
+    } = tracked;
     let gt = dataset.ground_truth.len();
     let (report, not_evaluated) = if gt == 0 {
         (None, None)
@@ -310,4 +289,99 @@ pub fn write_outputs(summary: &RunSummary, out: &Path) -> Result<Vec<PathBuf>> {
     let stats = out.join("stats.csv");
     std::fs::write(&stats, csv).map_err(|e| Error::io(&stats, e))?;
     Ok(vec![traj, kf, stats])
+}
+
+/// One frame for [`track_frames`]: gray pixels and depth, row-major, of the tracker's size.
+#[derive(Debug, Clone)]
+pub struct HostFrame {
+    /// Timestamp, seconds.
+    pub stamp: f64,
+    /// Gray pixels, `width * height`.
+    pub gray: Vec<u8>,
+    /// Depth, `width * height` values (0: no depth), when the frame has it.
+    pub depth: Option<Vec<u16>>,
+    /// Depth values per metre (1000 for millimetres, 5000 for TUM's PNGs).
+    pub depth_units_per_metre: u16,
+}
+
+/// What [`track_frames`] gives back.
+#[derive(Debug)]
+pub struct Tracked {
+    /// Every frame.
+    pub frames: Vec<FrameRecord>,
+    /// The frames with a pose.
+    pub trajectory: Trajectory,
+    /// The keyframes.
+    pub keyframes: Trajectory,
+}
+
+/// Where [`track_frames`] gets its frames.
+pub struct FrameSource<'a> {
+    /// The source's name for errors (a folder, a preset and seed).
+    pub name: &'a str,
+    /// Loads frame `i`.
+    pub load: &'a mut dyn FnMut(usize) -> Result<HostFrame>,
+    /// Names frame `i`, at `stamp`, for its errors.
+    pub place: &'a dyn Fn(usize, f64) -> String,
+}
+
+/// Runs the host tracker (configured by `cfg`, whose size the frames must have) over `n`
+/// frames of `source`, calling `progress(i + 1, n)` after each.
+pub fn track_frames(
+    camera: PinholeCamera,
+    cfg: TrackerConfig,
+    n: usize,
+    source: FrameSource<'_>,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Tracked> {
+    let FrameSource { name, load, place } = source;
+    let (w, h) = (cfg.width, cfg.height);
+    let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(w, h, &cfg.pyramid)];
+    let mut resources = Box::new(HostResources::with_pixels(pixels));
+    let mut tracker: HostTracker<'_> = Tracker::new(&mut resources, cfg, camera)
+        .map_err(|e| Error::data(format!("{name}: {e}")))?;
+    let mut clock = HostClock(Instant::now());
+    let mut frames = Vec::with_capacity(n);
+    let mut poses = Vec::new();
+    let mut kfs = Vec::new();
+    for i in 0..n {
+        let f = load(i)?;
+        let where_ = || place(i, f.stamp);
+        let img = ImageView::packed(&f.gray, w, h)
+            .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
+        let depth = match &f.depth {
+            Some(d) => Some(
+                DepthView::new(d, w, h, w, f.depth_units_per_metre, None)
+                    .map_err(|e| Error::data(format!("{}: {e}", where_())))?,
+            ),
+            None => None,
+        };
+        let t0 = Instant::now();
+        let out = tracker
+            .process(&Frame::new(img, depth), &mut clock)
+            .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
+        let seconds = t0.elapsed().as_secs_f64();
+        if let Some(p) = &out.world_from_camera {
+            let pose = StampedPose {
+                stamp: f.stamp,
+                pose: isometry_from_pose(p),
+            };
+            if out.keyframe {
+                kfs.push(pose);
+            }
+            poses.push(pose);
+        }
+        frames.push(FrameRecord {
+            index: i,
+            stamp: f.stamp,
+            output: out,
+            seconds,
+        });
+        progress(i + 1, n);
+    }
+    Ok(Tracked {
+        frames,
+        trajectory: Trajectory::from_poses(poses),
+        keyframes: Trajectory::from_poses(kfs),
+    })
 }

@@ -299,6 +299,10 @@ fn every_public_type_is_format() {
     is_format::<tracking::output::StageTimes>();
     is_format::<tracking::output::FrameOutput>();
     is_format::<tracking::predict::MotionModel>();
+    is_format::<tracking::plausibility::PlausibilityConfig>();
+    is_format::<tracking::plausibility::Implausible>();
+    is_format::<tracking::plausibility::PoseCheck>();
+    is_format::<tracking::plausibility::CheckInput<'static, 'static, 4>>();
     is_format::<tracking::relocalise::Relocalisation>();
     is_format::<tracking::relocalise::RelocaliseParams<'static>>();
     is_format::<tracking::resources::TrackerResources<4, 2, 4, [u8; 0]>>();

@@ -6,6 +6,7 @@ use crate::geometry::pnp::PnpConfig;
 use crate::geometry::RansacConfig;
 use crate::tracking::cull::DEFAULT_MAX_ANGLE_CHANGE_DEG;
 use crate::tracking::keyframe::KeyframePolicy;
+use crate::tracking::plausibility::PlausibilityConfig;
 
 /// The optional geometric gate between flow and pose, fitted between the points' keyframe
 /// pixels and their pixels now.
@@ -55,6 +56,9 @@ pub struct TrackerConfig {
     /// Relocalisation: descriptor matching (default: Hamming distance at most 64 of 256, ratio
     /// 0.8 to the second nearest).
     pub matching: MatchConfig,
+    /// The plausibility check of every pose before it is reported (default
+    /// [`PlausibilityConfig::default`]: enforced, at most 0.25 m and 30 degrees per frame).
+    pub plausibility: PlausibilityConfig,
 }
 
 impl TrackerConfig {
@@ -76,6 +80,7 @@ impl TrackerConfig {
             keyframe: KeyframePolicy::default(),
             depth_range_m: (0.1, 8.0),
             matching: MatchConfig::default(),
+            plausibility: PlausibilityConfig::default(),
         }
     }
 }

@@ -2,6 +2,7 @@
 //! stage.
 
 use crate::geometry::se3::Pose;
+use crate::tracking::plausibility::PoseCheck;
 
 /// The tracker's state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -79,4 +80,7 @@ pub struct FrameOutput {
     pub times: StageTimes,
     /// Whether this frame became a keyframe.
     pub keyframe: bool,
+    /// The plausibility check of the tracked pose (all zero when the frame was not tracked
+    /// by flow and PnP: initialisation, relocalisation, or a failure before the check).
+    pub check: PoseCheck,
 }

@@ -30,6 +30,7 @@ use crate::tracking::flow::track_flow;
 use crate::tracking::gate::gate;
 use crate::tracking::keyframe::{create_keyframe, need_new_keyframe, Keyframe, KeyframeSource};
 use crate::tracking::output::{FrameOutput, StageCounts, StageTimes, TrackingState};
+use crate::tracking::plausibility::{check_pose, CheckInput, PoseCheck};
 use crate::tracking::pose::{pose_accepted, solve_pose};
 use crate::tracking::predict::{predict, MotionModel};
 use crate::tracking::reference::reference_prior;
@@ -188,6 +189,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
     ) -> Result<FrameOutput, Error> {
         let mut times = StageTimes::default();
         let mut counts = StageCounts::default();
+        let mut check = PoseCheck::default();
         let t0 = clock.now_ns();
         if let Some(d) = depth {
             if (d.width(), d.height()) != size {
@@ -218,7 +220,13 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
                 }
             }
             TrackingState::Tracking | TrackingState::Relocalised => {
-                match self.track_with_motion_model(&mut counts, &mut times, clock) {
+                match self.track_with_motion_model(
+                    depth,
+                    &mut counts,
+                    &mut times,
+                    &mut check,
+                    clock,
+                ) {
                     Some(cfw) => {
                         self.motion.update(&self.camera_from_world, &cfw);
                         self.camera_from_world = cfw;
@@ -270,19 +278,23 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
             counts,
             times,
             keyframe,
+            check,
         })
     }
 
     /// An ordinary frame (ORB-SLAM's `TrackWithMotionModel`): predict, flow, cull by
     /// orientation, gate, solve the pose, each a stage over the correspondence set, which then
-    /// holds the pose's inliers for the next frame. Without a measured velocity (the frame
-    /// after a keyframe of initialisation or relocalisation), the prediction comes from
-    /// [`reference_prior`] instead when it finds one. `None` when there is no keyframe, the
-    /// flow fails, or the pose is not accepted.
+    /// holds the pose's inliers for the next frame, then check the pose's plausibility
+    /// ([`check_pose`]). Without a measured velocity (the frame after a keyframe of
+    /// initialisation or relocalisation), the prediction comes from [`reference_prior`]
+    /// instead when it finds one. `None` when there is no keyframe, the flow fails, or the
+    /// pose is not accepted or not plausible.
     fn track_with_motion_model(
         &mut self,
+        depth: Option<&DepthView<'_>>,
         counts: &mut StageCounts,
         times: &mut StageTimes,
+        check: &mut PoseCheck,
         clock: &mut impl Clock,
     ) -> Option<Pose> {
         let t = clock.now_ns();
@@ -314,6 +326,18 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         let r = result?;
         counts.pnp_inliers = r.inliers;
         if !pose_accepted(&r, cfg.min_inliers) {
+            return None;
+        }
+        let input = CheckInput {
+            previous: &self.camera_from_world,
+            predicted: &predicted,
+            result: &r,
+            set,
+            depth,
+            camera: &self.camera,
+        };
+        *check = check_pose(&cfg.plausibility, &input);
+        if cfg.plausibility.enforce && check.failed.is_some() {
             return None;
         }
         // The inliers carry on to the next frame.

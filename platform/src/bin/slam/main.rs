@@ -3,6 +3,7 @@
 
 mod dataset_args;
 mod stderr;
+mod sweep;
 mod synth;
 
 use std::path::PathBuf;
@@ -45,6 +46,9 @@ enum Command {
     /// Build an occupancy octree (OctoMap .bt) and a dense point cloud (PLY) of an RGB-D
     /// dataset, with tracked or ground-truth poses.
     Map(MapArgs),
+    /// Render and track synthetic presets over many seeds and sizes: ATE median, worst and
+    /// spread, frames lost, wrong poses and jumps per preset (a benchmark).
+    Sweep(sweep::SweepArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -509,6 +513,7 @@ fn main() -> ExitCode {
         Command::Synth(a) => synth::run(a),
         Command::Run(a) => run(a),
         Command::Map(a) => map(a),
+        Command::Sweep(a) => sweep::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
