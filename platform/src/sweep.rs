@@ -380,7 +380,10 @@ pub fn summarise(results: &[CaseResult]) -> Vec<GroupSummary> {
                 iqr: quantile(&ate, 0.75) - quantile(&ate, 0.25),
                 outliers: group
                     .iter()
-                    .filter(|r| r.ate.is_none_or(|a| !(a.rmse <= 3.0 * median)))
+                    .filter(|r| {
+                        r.ate
+                            .is_none_or(|a| a.rmse > 3.0 * median || a.rmse.is_nan())
+                    })
                     .count(),
                 lost: group.iter().map(|r| r.lost).sum(),
                 posed: group.iter().map(|r| r.posed).sum(),
@@ -477,7 +480,7 @@ pub fn cases_csv(results: &[CaseResult]) -> String {
 /// what the plausibility check measured (to choose its rules from).
 pub fn frames_csv(results: &[CaseResult]) -> String {
     let mut s = String::from(
-        "preset,width,height,seed,frame,state,keyframe,error_m,step_error_m,step_error_deg,pnp_inliers,step_m,step_deg,deviation_m,deviation_deg,inlier_ratio,rms_px,depth_points,depth_agreement,failed\n",
+        "preset,width,height,seed,frame,state,keyframe,error_m,step_error_m,step_error_deg,to_track,tracked,after_orientation,after_gate,pnp_inliers,step_m,step_deg,deviation_m,deviation_deg,inlier_ratio,rms_px,depth_points,depth_agreement,failed\n",
     );
     for r in results {
         let c = &r.case;
@@ -487,7 +490,7 @@ pub fn frames_csv(results: &[CaseResult]) -> String {
             let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.5}"));
             let _ = writeln!(
                 s,
-                "{},{},{},{},{},{},{},{},{},{},{},{:.5},{:.4},{:.5},{:.4},{:.4},{:.3},{},{:.4},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.5},{:.4},{:.5},{:.4},{:.4},{:.3},{},{:.4},{}",
                 c.preset,
                 c.width,
                 c.height,
@@ -498,6 +501,10 @@ pub fn frames_csv(results: &[CaseResult]) -> String {
                 opt(f.error_m),
                 opt(f.step_error_m),
                 opt(f.step_error_deg),
+                o.counts.to_track,
+                o.counts.tracked,
+                o.counts.after_orientation,
+                o.counts.after_homography,
                 o.counts.pnp_inliers,
                 k.step_m,
                 k.step_deg,

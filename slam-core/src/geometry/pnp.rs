@@ -10,7 +10,8 @@
 //! 1. **Prior.** When a prediction is given (in tracking, the constant-velocity one), it is
 //!    scored first as a hypothesis; when it has at least [`PnpConfig::min_inliers`] inliers it
 //!    is refined once on them (step 3) and scored again, since a prediction a few pixels off
-//!    keeps only part of its inliers under the threshold. If the better of the two has at least
+//!    keeps only part of its inliers under the threshold. If the better of the two (by MSAC
+//!    cost) has at least
 //!    [`PnpConfig::prior_skip_ratio`] of the points as inliers, sampling is skipped; otherwise
 //!    it competes with the samples and, through the adaptive stopping rule, shortens the
 //!    search.
@@ -27,7 +28,10 @@
 //!    within [`PnpConfig::huber_delta_px`], `delta / |e|` beyond). Steps are left perturbations
 //!    `T <- exp(xi) T` with the analytic 2x6 Jacobian of the projection. The inliers are then
 //!    classified again under the refined pose and the refinement runs once more on them. The
-//!    refined pose is kept unless it has fewer inliers than the hypothesis.
+//!    refined pose is kept unless its MSAC cost over all points is higher than the
+//!    hypothesis' (an inlier count would keep the unrefined prediction whenever refinement
+//!    moves one point past the threshold: a third of the tracked frames did that, and the
+//!    trajectory drifted with the motion model; see `docs/decisions.md`).
 //!
 //! The result reports the inlier count and the RMS reprojection error over the final inliers.
 //! All arithmetic is `f32`.
@@ -387,7 +391,9 @@ pub fn solve_pnp_ransac(
                 count,
                 cost,
             };
-            if better(&candidate, &Some(hyp)) {
+            // The refinement is judged by the robust (MSAC) cost, not by the inlier count:
+            // a better pose often has one or two fewer points just under the threshold.
+            if candidate.cost <= hyp.cost {
                 hyp = candidate;
             }
         }
@@ -454,8 +460,8 @@ pub fn solve_pnp_ransac(
     let mut pose = refine(hyp.pose, world, pixels, camera, inliers, cfg);
     score(&pose, world, pixels, camera, t2, inliers);
     pose = refine(pose, world, pixels, camera, inliers, cfg);
-    let (mut count, _) = score(&pose, world, pixels, camera, t2, inliers);
-    if count < hyp.count {
+    let (mut count, cost) = score(&pose, world, pixels, camera, t2, inliers);
+    if !(cost <= hyp.cost) {
         pose = hyp.pose;
         count = score(&pose, world, pixels, camera, t2, inliers).0;
     }

@@ -7,6 +7,8 @@ use clap::{Args, ValueEnum};
 
 use platform::error::{Error, Result};
 use platform::sweep::{cases_csv, frames_csv, run_sweep, summarise, summary_markdown, SweepCase};
+use slam_core::geometry::RansacConfig;
+use slam_core::tracking::GeometricGate;
 use slam_core::TrackerConfig;
 
 /// Arguments of `slam sweep`.
@@ -35,6 +37,15 @@ pub struct SweepArgs {
     /// rules from frames.csv.
     #[arg(long, value_enum, default_value_t = CheckMode::On)]
     pub plausibility: CheckMode,
+    /// Keypoints per keyframe (default: the tracker's, 500).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(16..=1000))]
+    pub max_features: Option<u32>,
+    /// Lucas-Kanade window radius, 1 to 10 pixels (default: the tracker's, 10 for 21x21).
+    #[arg(long, value_name = "R", value_parser = clap::value_parser!(u32).range(1..=10))]
+    pub lk_radius: Option<u32>,
+    /// The geometric gate between flow and pose (default: the tracker's).
+    #[arg(long, value_enum)]
+    pub gate: Option<GateArg>,
     /// Cases run at once (each on one thread).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=64))]
     pub jobs: u32,
@@ -50,6 +61,34 @@ pub enum CheckMode {
     On,
     /// The rules are measured, no pose is refused.
     Observe,
+}
+
+/// `--gate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum GateArg {
+    /// No gate: PnP RANSAC alone rejects outliers.
+    Off,
+    /// RANSAC homography between keyframe and current pixels, 8 px.
+    Homography,
+    /// RANSAC fundamental matrix (Sampson distance), 1 px.
+    Fundamental,
+}
+
+impl GateArg {
+    /// The gate.
+    pub fn gate(self) -> GeometricGate {
+        match self {
+            GateArg::Off => GeometricGate::Off,
+            GateArg::Homography => GeometricGate::Homography(RansacConfig {
+                threshold_px: 8.0,
+                ..RansacConfig::default()
+            }),
+            GateArg::Fundamental => GeometricGate::Fundamental(RansacConfig {
+                threshold_px: 1.0,
+                ..RansacConfig::default()
+            }),
+        }
+    }
 }
 
 /// `--seeds`.
@@ -126,6 +165,15 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     }
     let mut cfg = TrackerConfig::default();
     cfg.plausibility.enforce = a.plausibility == CheckMode::On;
+    if let Some(n) = a.max_features {
+        cfg.extractor.max_features = n as usize;
+    }
+    if let Some(g) = a.gate {
+        cfg.gate = g.gate();
+    }
+    if let Some(r) = a.lk_radius {
+        cfg.lk.window_radius = r as usize;
+    }
     let total = cases.len();
     let finished = std::sync::atomic::AtomicUsize::new(0);
     let done = |r: &platform::sweep::CaseResult| {
