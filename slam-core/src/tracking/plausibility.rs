@@ -41,7 +41,8 @@ pub struct PlausibilityConfig {
     /// Largest camera rotation between two frames, degrees. Default 30 (900 deg/s at 30 Hz).
     pub max_step_deg: f32,
     /// Largest distance between the pose and the motion model's prediction, metres. Default
-    /// infinite (off).
+    /// 0.10: over the 320x240 seed sweep it caught 47 of 143 bad steps and refused 11 of
+    /// 17,645 good frames (`docs/decisions.md`).
     pub max_deviation_m: f32,
     /// Fewest PnP inliers per point given to PnP. Default 0 (off).
     pub min_inlier_ratio: f32,
@@ -51,6 +52,15 @@ pub struct PlausibilityConfig {
     pub min_depth_agreement: f32,
     /// Fewest inliers with depth for the depth rule to apply. Default 10.
     pub min_depth_points: usize,
+    /// Fewest PnP inliers of a relocalised pose (which has no prediction to be checked
+    /// against). Default 30: in the sweep, 6 of the 8 relocalisations with fewer were wrong
+    /// by 4 to 59 cm (ORB-SLAM asks for 50).
+    pub min_relocalisation_inliers: usize,
+    /// Frames after a refused pose that are still tracked by flow from the last reported pose
+    /// (their points are image measurements, good whatever the pose was), each checked with
+    /// the step and deviation limits times the frames since that pose, before the tracker
+    /// gives up and relocalises. Default 3.
+    pub max_unposed_frames: u32,
 }
 
 impl Default for PlausibilityConfig {
@@ -59,10 +69,12 @@ impl Default for PlausibilityConfig {
             enforce: true,
             max_step_m: 0.25,
             max_step_deg: 30.0,
-            max_deviation_m: f32::INFINITY,
+            max_deviation_m: 0.10,
             min_inlier_ratio: 0.0,
             min_depth_agreement: 0.0,
             min_depth_points: 10,
+            min_relocalisation_inliers: 30,
+            max_unposed_frames: 3,
         }
     }
 }
@@ -124,8 +136,11 @@ pub struct PoseCheck {
 #[derive(Debug, Clone, Copy)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct CheckInput<'a, 'd, const N: usize> {
-    /// The last frame's `camera_from_world`.
+    /// The last reported `camera_from_world`.
     pub previous: &'a Pose,
+    /// Frames since that pose (1 for the frame after it); the step and deviation limits are
+    /// multiplied by it.
+    pub frames_since: u32,
     /// The prediction the flow and PnP started from.
     pub predicted: &'a Pose,
     /// The PnP result (its `camera_from_world` is the pose checked).
@@ -169,7 +184,8 @@ pub fn check_pose<const N: usize>(
         agreeing as f32 / depth_points as f32
     };
     // A NaN measure fails its rule: `within` is false for it.
-    let within = |v: f32, limit: f32| v <= limit;
+    let frames = input.frames_since.max(1) as f32;
+    let within = |v: f32, limit: f32| v <= limit * frames;
     let failed = if !within(step_m, cfg.max_step_m) {
         Some(Implausible::StepTranslation)
     } else if !within(step_deg, cfg.max_step_deg) {
@@ -282,6 +298,7 @@ mod tests {
         let view = DepthView::new(&raw, 64, 64, 64, 1000, None).unwrap();
         let input = CheckInput {
             previous: &previous,
+            frames_since: 1,
             predicted: &previous,
             result: &result(now, 30),
             set: &s,
@@ -294,6 +311,10 @@ mod tests {
     #[test]
     fn steps_are_measured_and_limited() {
         let cfg = PlausibilityConfig::default();
+        let cfg = PlausibilityConfig {
+            max_deviation_m: f32::INFINITY,
+            ..cfg
+        };
         let c = check(&cfg, Pose::IDENTITY, pose([0.0, 0.0, 0.2], 0.0), None);
         assert!((c.step_m - 0.2).abs() < 1e-5 && c.step_deg.abs() < 1e-3);
         assert_eq!(c.failed, None);
@@ -314,6 +335,31 @@ mod tests {
     }
 
     #[test]
+    fn deviation_from_the_prediction_is_limited() {
+        let cfg = PlausibilityConfig::default();
+        let s = set(40);
+        let predicted = pose([0.0, 0.0, 0.05], 0.0);
+        let run = |now: Pose| {
+            let input = CheckInput {
+                previous: &Pose::IDENTITY,
+                frames_since: 1,
+                predicted: &predicted,
+                result: &result(now, 30),
+                set: &s,
+                depth: None,
+                camera: &CAM,
+            };
+            check_pose(&cfg, &input)
+        };
+        let c = run(pose([0.0, 0.0, 0.12], 0.0));
+        assert!((c.deviation_m - 0.07).abs() < 1e-5, "{c:?}");
+        assert_eq!(c.failed, None);
+        let c = run(pose([0.0, 0.0, 0.2], 0.0));
+        assert!((c.step_m - 0.2).abs() < 1e-5 && (c.deviation_m - 0.15).abs() < 1e-5);
+        assert_eq!(c.failed, Some(Implausible::Deviation));
+    }
+
+    #[test]
     fn inlier_ratio_rule() {
         let cfg = PlausibilityConfig {
             min_inlier_ratio: 0.8,
@@ -329,6 +375,7 @@ mod tests {
     fn depth_agreement_rule() {
         let cfg = PlausibilityConfig {
             min_depth_agreement: 0.9,
+            max_deviation_m: f32::INFINITY,
             ..PlausibilityConfig::default()
         };
         // The points are 2 m away under the identity pose.

@@ -43,6 +43,15 @@ impl MotionModel {
         self.velocity.compose(camera_from_world)
     }
 
+    /// The predicted `camera_from_world` `frames` frames after the last one (at least one).
+    pub fn predict_after(&self, camera_from_world: &Pose, frames: u32) -> Pose {
+        let mut p = self.predict(camera_from_world);
+        for _ in 1..frames {
+            p = self.velocity.compose(&p);
+        }
+        p
+    }
+
     /// Takes the motion from `previous` to `current` (both `camera_from_world`).
     pub fn update(&mut self, previous: &Pose, current: &Pose) {
         self.velocity = current.compose(&previous.inverse());

@@ -53,6 +53,9 @@ pub struct Tracker<'r, const N: usize, const K: usize, const C: usize, F: FrameA
     camera_from_world: Pose,
     motion: MotionModel,
     frame: u32,
+    /// Frames since the last reported pose while the tracker coasts on after a refused one
+    /// (0 otherwise).
+    unposed: u32,
 }
 
 impl<const N: usize, const K: usize, const C: usize, F: FrameAccess> core::fmt::Debug
@@ -146,6 +149,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
             camera_from_world: Pose::IDENTITY,
             motion: MotionModel::UNKNOWN,
             frame: 0,
+            unposed: 0,
         })
     }
 
@@ -219,41 +223,22 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
                     None
                 }
             }
-            TrackingState::Tracking | TrackingState::Relocalised => {
-                match self.track_with_motion_model(
-                    depth,
-                    &mut counts,
-                    &mut times,
-                    &mut check,
-                    clock,
-                ) {
-                    Some(cfw) => {
-                        self.motion.update(&self.camera_from_world, &cfw);
-                        self.camera_from_world = cfw;
-                        self.state = TrackingState::Tracking;
-                        let t = clock.now_ns();
-                        if let Some(d) = depth {
-                            if need_new_keyframe(
-                                &self.cfg.keyframe,
-                                self.buf.keyframes.newest(),
-                                &self.camera_from_world,
-                                counts.pnp_inliers,
-                            ) {
-                                keyframe = self.create_keyframe(d, cfw.inverse(), &mut counts);
-                            }
-                        }
-                        times.keyframe_ns = times
-                            .keyframe_ns
-                            .saturating_add(clock.now_ns().saturating_sub(t));
-                        Some(cfw)
-                    }
-                    None => {
-                        self.state = TrackingState::Lost;
-                        self.buf.correspondences.clear();
-                        None
-                    }
-                }
-            }
+            TrackingState::Tracking | TrackingState::Relocalised => self.track_frame(
+                depth,
+                &mut counts,
+                &mut times,
+                &mut check,
+                &mut keyframe,
+                clock,
+            ),
+            TrackingState::Lost if self.unposed > 0 => self.track_frame(
+                depth,
+                &mut counts,
+                &mut times,
+                &mut check,
+                &mut keyframe,
+                clock,
+            ),
             TrackingState::Lost => {
                 let t = clock.now_ns();
                 let pose = self.relocalise(&mut counts);
@@ -282,6 +267,57 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         })
     }
 
+    /// A frame tracked by flow from the last reported pose (state Tracking or Relocalised,
+    /// or Lost while coasting after a refused pose): on success the pose is reported and a
+    /// keyframe made when the keyframe rule says so. A pose the plausibility check refuses
+    /// makes the frame Lost but keeps the points, so that the next
+    /// [`PlausibilityConfig::max_unposed_frames`](crate::tracking::PlausibilityConfig) frames
+    /// are tracked on from the last reported pose; any other failure, or one refusal too
+    /// many, drops them and leaves relocalisation to the next frame.
+    fn track_frame(
+        &mut self,
+        depth: Option<&DepthView<'_>>,
+        counts: &mut StageCounts,
+        times: &mut StageTimes,
+        check: &mut PoseCheck,
+        keyframe: &mut bool,
+        clock: &mut impl Clock,
+    ) -> Option<Pose> {
+        let Some(cfw) = self.track_with_motion_model(depth, counts, times, check, clock) else {
+            let refused = self.cfg.plausibility.enforce && check.failed.is_some();
+            self.state = TrackingState::Lost;
+            if refused && self.unposed < self.cfg.plausibility.max_unposed_frames {
+                self.unposed += 1;
+            } else {
+                self.unposed = 0;
+                self.buf.correspondences.clear();
+            }
+            return None;
+        };
+        // After a gap the velocity of the last two reported poses still holds.
+        if self.unposed == 0 {
+            self.motion.update(&self.camera_from_world, &cfw);
+        }
+        self.unposed = 0;
+        self.camera_from_world = cfw;
+        self.state = TrackingState::Tracking;
+        let t = clock.now_ns();
+        if let Some(d) = depth {
+            if need_new_keyframe(
+                &self.cfg.keyframe,
+                self.buf.keyframes.newest(),
+                &self.camera_from_world,
+                counts.pnp_inliers,
+            ) {
+                *keyframe = self.create_keyframe(d, cfw.inverse(), counts);
+            }
+        }
+        times.keyframe_ns = times
+            .keyframe_ns
+            .saturating_add(clock.now_ns().saturating_sub(t));
+        Some(cfw)
+    }
+
     /// An ordinary frame (ORB-SLAM's `TrackWithMotionModel`): predict, flow, cull by
     /// orientation, gate, solve the pose, each a stage over the correspondence set, which then
     /// holds the pose's inliers for the next frame, then check the pose's plausibility
@@ -304,7 +340,11 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         let buf = &mut *self.buf;
         let keyframe = buf.keyframes.newest()?;
         let set = &mut buf.correspondences;
-        let predicted = prior.unwrap_or_else(|| self.motion.predict(&self.camera_from_world));
+        let frames_since = self.unposed + 1;
+        let predicted = prior.unwrap_or_else(|| {
+            self.motion
+                .predict_after(&self.camera_from_world, frames_since)
+        });
         predict(set, &self.camera, &predicted);
         counts.to_track = set.len();
         let t0 = clock.now_ns();
@@ -330,6 +370,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         }
         let input = CheckInput {
             previous: &self.camera_from_world,
+            frames_since,
             predicted: &predicted,
             result: &r,
             set,
@@ -415,11 +456,20 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         counts.detected = self.detect();
         let buf = &mut *self.buf;
         describe_frame(&buf.keypoints, &self.cur, &mut buf.descriptors);
+        // A relocalised pose has no prediction to be checked against: it needs more inliers.
+        let plausibility = &self.cfg.plausibility;
+        let min_inliers = if plausibility.enforce {
+            self.cfg
+                .min_inliers
+                .max(plausibility.min_relocalisation_inliers)
+        } else {
+            self.cfg.min_inliers
+        };
         let params = RelocaliseParams {
             camera: &self.camera,
             matching: &self.cfg.matching,
             pnp: &self.cfg.pnp,
-            min_inliers: self.cfg.min_inliers,
+            min_inliers,
         };
         let r = relocalise(
             &buf.descriptors,
