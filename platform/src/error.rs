@@ -1,8 +1,50 @@
 //! The one error type of the crate: every error a person sees names the file, the line (when there
 //! is one) and what was expected.
 
+use std::borrow::Cow;
 use std::fmt;
 use std::path::{Path, PathBuf};
+
+/// The most characters of a file's line (or of a value) that a message quotes; longer ones are
+/// cut by [`shorten`].
+pub const MAX_QUOTED_CHARS: usize = 60;
+
+/// The most characters of a path that a message shows; longer ones are cut by [`shorten`] (a
+/// path read from a list can be as long as the list's line).
+pub const MAX_PATH_CHARS: usize = 200;
+
+/// `text` as a message quotes it: whole when it has at most `max` characters, else its start
+/// and its end around `...`, `max` characters in all (`max` is at least 5), so that a 100 MB
+/// line gives a short message.
+pub fn shorten(text: &str, max: usize) -> Cow<'_, str> {
+    let max = max.max(5);
+    let count = text.chars().count();
+    if count <= max {
+        return Cow::Borrowed(text);
+    }
+    let keep = max - 3;
+    let head = keep - keep / 3;
+    let tail = keep - head;
+    let start: String = text.chars().take(head).collect();
+    let end: String = text.chars().skip(count - tail).collect();
+    Cow::Owned(format!("{start}...{end}"))
+}
+
+/// A path as messages show it: cut to [`MAX_PATH_CHARS`] by [`shorten`].
+pub fn shown(path: &Path) -> String {
+    shorten(&path.display().to_string(), MAX_PATH_CHARS).into_owned()
+}
+
+/// A line of a file as messages quote it: trimmed, cut to [`MAX_QUOTED_CHARS`] by [`shorten`].
+pub fn quoted(line: &str) -> String {
+    shorten(line.trim(), MAX_QUOTED_CHARS).into_owned()
+}
+
+/// `text` without a leading UTF-8 byte-order mark, which some editors write and which would
+/// otherwise stick to the first field of the first line.
+pub fn strip_bom(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
+}
 
 /// Result alias used throughout the crate.
 pub type Result<T> = std::result::Result<T, Error>;
@@ -39,6 +81,19 @@ pub enum Error {
     /// The inputs are individually fine but cannot be used together (no common timestamps,
     /// too few pairs, an unknown preset, ...).
     Data(String),
+    /// A file of one frame of a dataset could not be used: the error on the file, with the
+    /// frame it belongs to and the list line that names it.
+    Frame {
+        /// Position of the frame in the dataset, from 0.
+        index: usize,
+        /// Its timestamp, seconds.
+        stamp: f64,
+        /// The list file and one-based line that name the file (`rgb.txt`, `depth.txt`, KITTI's
+        /// `times.txt`); `None` where the layout has no list (7-Scenes).
+        listed: Option<(PathBuf, usize)>,
+        /// The error on the file.
+        source: Box<Error>,
+    },
 }
 
 impl Error {
@@ -52,18 +107,11 @@ impl Error {
 
     /// A parse error at `path:line`.
     pub fn parse(path: &Path, line: usize, expected: impl Into<String>, found: &str) -> Self {
-        let found = found.trim();
-        let found = if found.chars().count() > 60 {
-            let short: String = found.chars().take(57).collect();
-            format!("{short}...")
-        } else {
-            found.to_string()
-        };
         Error::Parse {
             path: path.to_path_buf(),
             line,
             expected: expected.into(),
-            found,
+            found: quoted(found),
         }
     }
 
@@ -84,7 +132,7 @@ impl Error {
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Error::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            Error::Io { path, source } => write!(f, "{}: {source}", shown(path)),
             Error::Parse {
                 path,
                 line,
@@ -93,10 +141,26 @@ impl fmt::Display for Error {
             } => write!(
                 f,
                 "{}:{line}: expected {expected}, found `{found}`",
-                path.display()
+                shown(path)
             ),
-            Error::Invalid { path, message } => write!(f, "{}: {message}", path.display()),
+            Error::Invalid { path, message } => write!(f, "{}: {message}", shown(path)),
             Error::Data(message) => f.write_str(message),
+            Error::Frame {
+                index,
+                stamp,
+                listed,
+                source,
+            } => {
+                write!(f, "{source} (frame {index}, t = {stamp:.6}")?;
+                if let Some((list, line)) = listed {
+                    let name = list.file_name().map_or_else(
+                        || shown(list),
+                        |n| shorten(&n.to_string_lossy(), MAX_PATH_CHARS).into_owned(),
+                    );
+                    write!(f, ", listed at {name}:{line}")?;
+                }
+                f.write_str(")")
+            }
         }
     }
 }
@@ -105,6 +169,7 @@ impl std::error::Error for Error {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
             Error::Io { source, .. } => Some(source),
+            Error::Frame { source, .. } => Some(source.as_ref()),
             _ => None,
         }
     }
@@ -145,18 +210,48 @@ impl Warning {
 impl fmt::Display for Warning {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self.line {
-            Some(line) => write!(f, "{}:{line}: {}", self.path.display(), self.message),
-            None => write!(f, "{}: {}", self.path.display(), self.message),
+            Some(line) => write!(f, "{}:{line}: {}", shown(&self.path), self.message),
+            None => write!(f, "{}: {}", shown(&self.path), self.message),
         }
     }
 }
 
-/// Reads a whole text file, mapping failures to [`Error::Io`] / [`Error::Invalid`].
+/// Reads a whole text file, mapping failures to [`Error::Io`] / [`Error::Parse`]; a leading
+/// UTF-8 byte-order mark is dropped ([`strip_bom`]).
 pub(crate) fn read_text(path: &Path) -> Result<String> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    String::from_utf8(bytes).map_err(|e| {
+    let mut text = String::from_utf8(bytes).map_err(|e| {
         let upto = &e.as_bytes()[..e.utf8_error().valid_up_to()];
         let line = upto.iter().filter(|&&b| b == b'\n').count() + 1;
         Error::parse(path, line, "UTF-8 text", "invalid UTF-8 bytes")
-    })
+    })?;
+    if strip_bom(&text).len() != text.len() {
+        text.drain(..'\u{feff}'.len_utf8());
+    }
+    Ok(text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn long_text_is_cut_to_its_start_and_end() {
+        assert_eq!(shorten("abc", 5), "abc");
+        let long = "a".repeat(40) + &"b".repeat(40);
+        let s = shorten(&long, MAX_QUOTED_CHARS);
+        assert_eq!(s.chars().count(), MAX_QUOTED_CHARS);
+        assert!(s.starts_with("aaaa") && s.ends_with("bbbb") && s.contains("..."), "{s}");
+        let e = Error::parse(Path::new("x.txt"), 3, "a number", &"é".repeat(1000));
+        assert!(e.to_string().chars().count() < 100, "{e}");
+        let p = PathBuf::from("/d/".to_string() + &"x".repeat(1 << 20) + "/f.png");
+        let e = Error::invalid(&p, "bad").to_string();
+        assert!(e.len() < MAX_PATH_CHARS + 10 && e.ends_with("x/f.png: bad"), "{e}");
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_stripped() {
+        assert_eq!(strip_bom("\u{feff}1 a"), "1 a");
+        assert_eq!(strip_bom("1 a\u{feff}"), "1 a\u{feff}");
+    }
 }

@@ -224,16 +224,10 @@ pub fn run_map(
         if !insert && !keyframe {
             continue;
         }
+        // Sizes are checked there: the colour image (which colours the cloud) as the camera,
+        // the depth as the colour image.
         let f = dataset.load_frame(i, true)?;
         let Some(depth) = &f.depth else { continue };
-        if (depth.width as usize, depth.height as usize) != (w, h) {
-            return Err(Error::data(format!(
-                "{} frame {i}: depth is {}x{}, expected {w}x{h}",
-                dataset.root.display(),
-                depth.width,
-                depth.height
-            )));
-        }
         if *keyframe {
             keyframes += 1;
             frame_points(cam, &f.gray, depth, pose, 1, &mut raw_cloud);

@@ -26,7 +26,7 @@ use slam_core::{
 };
 
 use crate::dataset::{Dataset, Layout};
-use crate::error::{Error, Result};
+use crate::error::{shown, Error, Result};
 use crate::eval::{evaluate, EvalOptions, EvalReport};
 use crate::pose::isometry_from_pose;
 use crate::trajectory::{StampedPose, Trajectory};
@@ -163,6 +163,7 @@ pub fn run_dataset(
         ));
     }
     untrackable(dataset)?;
+    dataset.check_camera()?;
     let camera = PinholeCamera::new(cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
     let cfg = TrackerConfig::new(w, h);
     let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(w, h, &cfg.pyramid)];
@@ -176,33 +177,12 @@ pub fn run_dataset(
     let mut kfs = Vec::new();
     let mut depth_mm: Vec<u16> = Vec::new();
     for i in 0..n {
+        // Sizes are checked there: image as the camera, depth as the image.
         let f = dataset.load_frame(i, true)?;
-        let (fw, fh) = (f.gray.width as usize, f.gray.height as usize);
-        let where_ = || format!("{} frame {i} (t = {:.6})", dataset.root.display(), f.stamp);
-        if (fw, fh) != (w, h) {
-            return Err(Error::data(format!(
-                "{}: image is {fw}x{fh}, expected {w}x{h} as the camera says",
-                where_()
-            )));
-        }
+        let where_ = || format!("{} frame {i} (t = {:.6})", shown(&dataset.root), f.stamp);
         let img = ImageView::packed(&f.gray.data, w, h)
             .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
         let depth = match &f.depth {
-            Some(d) if (d.width as usize, d.height as usize) != (w, h) => {
-                let r = &dataset.frames[i];
-                let file = r.depth.as_deref().unwrap_or(&r.image);
-                return Err(Error::invalid(
-                    file,
-                    format!(
-                        "depth image is {}x{}, expected {w}x{h} like the colour image {} \
-                         (frame {i}, t = {:.6})",
-                        d.width,
-                        d.height,
-                        r.image.display(),
-                        f.stamp
-                    ),
-                ));
-            }
             Some(d) => {
                 crate::mapping::depth_mm(d, &mut depth_mm);
                 Some(

@@ -23,7 +23,10 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::dataset::list::{parse_f64, split_fields};
-use crate::error::{read_text, Error, Result};
+use crate::error::{read_text, strip_bom, Error, Result};
+
+/// The largest image side a camera may have: the tracker's (`slam_core`'s `MAX_IMAGE_DIM`).
+pub const MAX_SIDE: usize = slam_core::config::MAX_IMAGE_DIM;
 
 /// The file name under which a dataset folder carries its camera.
 pub const CAMERA_FILE_NAME: &str = "camera.txt";
@@ -146,9 +149,14 @@ impl Camera {
     }
 
     /// Parses the text of a camera file; `path` is used in messages only.
+    ///
+    /// A leading byte-order mark, comments and blank lines are skipped. Every other line is one
+    /// `key value` pair, each key at most once. The camera must be usable ([`Camera::problem`]);
+    /// an error names the line of the value at fault.
     pub fn parse(path: &Path, text: &str) -> Result<Self> {
         const KEYS: &str = "one of width, height, fx, fy, cx, cy, k1, k2, p1, p2, k3, depth_factor";
-        let mut vals: [Option<f64>; 12] = [None; 12];
+        // Per key: its value and its line.
+        let mut vals: [Option<(f64, usize)>; 12] = [None; 12];
         let names = [
             "width",
             "height",
@@ -163,7 +171,7 @@ impl Camera {
             "k3",
             "depth_factor",
         ];
-        for (i, raw) in text.split('\n').enumerate() {
+        for (i, raw) in strip_bom(text).split('\n').enumerate() {
             let line = i + 1;
             let Some(fields) = split_fields(raw) else {
                 continue;
@@ -178,15 +186,34 @@ impl Camera {
                 .iter()
                 .position(|n| n.eq_ignore_ascii_case(fields[0]))
                 .ok_or_else(|| Error::parse(path, line, KEYS, raw))?;
+            if let Some((_, first)) = vals[k] {
+                return Err(Error::parse(
+                    path,
+                    line,
+                    format!("each key once, but `{}` was given on line {first}", names[k]),
+                    raw,
+                ));
+            }
             let v = parse_f64(fields[1])
                 .filter(|v| v.is_finite())
                 .ok_or_else(|| {
-                    Error::parse(path, line, format!("a number after `{}`", names[k]), raw)
+                    Error::parse(
+                        path,
+                        line,
+                        format!("a finite number after `{}`", names[k]),
+                        raw,
+                    )
                 })?;
-            vals[k] = Some(v);
+            vals[k] = Some((v, line));
         }
+        let lines = strip_bom(text).split('\n').collect::<Vec<_>>();
+        // An error on key `k`'s line.
+        let at = |k: usize, expected: String| {
+            let (_, line) = vals[k].expect("a value of the key");
+            Error::parse(path, line, expected, lines[line - 1])
+        };
         let need = |k: usize| {
-            vals[k].ok_or_else(|| {
+            vals[k].map(|(v, _)| v).ok_or_else(|| {
                 Error::invalid(
                     path,
                     format!("missing `{}` (expected `{} VALUE`)", names[k], names[k]),
@@ -195,16 +222,10 @@ impl Camera {
         };
         let dim = |k: usize| -> Result<u32> {
             let v = need(k)?;
-            if v >= 1.0 && v <= u32::MAX as f64 && v.fract() == 0.0 {
+            if v >= 1.0 && v <= MAX_SIDE as f64 && v.fract() == 0.0 {
                 Ok(v as u32)
             } else {
-                Err(Error::invalid(
-                    path,
-                    format!(
-                        "`{}` must be a positive whole number of pixels, not {v}",
-                        names[k]
-                    ),
-                ))
+                Err(at(k, format!("a whole number of pixels from 1 to {MAX_SIDE}")))
             }
         };
         let cam = Camera {
@@ -214,22 +235,49 @@ impl Camera {
             fy: need(3)?,
             cx: need(4)?,
             cy: need(5)?,
-            distortion: [
-                vals[6].unwrap_or(0.0),
-                vals[7].unwrap_or(0.0),
-                vals[8].unwrap_or(0.0),
-                vals[9].unwrap_or(0.0),
-                vals[10].unwrap_or(0.0),
-            ],
-            depth_factor: vals[11].unwrap_or(TUM_DEPTH_FACTOR),
+            distortion: [6, 7, 8, 9, 10].map(|k| vals[k].map_or(0.0, |(v, _)| v)),
+            depth_factor: vals[11].map_or(TUM_DEPTH_FACTOR, |(v, _)| v),
         };
-        if cam.fx <= 0.0 || cam.fy <= 0.0 || cam.depth_factor <= 0.0 {
-            return Err(Error::invalid(
-                path,
-                "fx, fy and depth_factor must be positive",
-            ));
+        match cam.problem() {
+            Some((key, expected)) => {
+                let k = names.iter().position(|&n| n == key).expect("a key name");
+                Err(at(k, expected))
+            }
+            None => Ok(cam),
         }
-        Ok(cam)
+    }
+
+    /// The first value that makes the camera unusable, as `(key, what was expected)`: a side
+    /// outside 1..=[`MAX_SIDE`], a focal length or depth factor that is not positive, a
+    /// principal point outside the image, a value that is not finite. `None` when the camera
+    /// is fine. The keys are those of the camera file.
+    pub fn problem(&self) -> Option<(&'static str, String)> {
+        for (key, side) in [("width", self.width), ("height", self.height)] {
+            if !(1..=MAX_SIDE as u32).contains(&side) {
+                return Some((key, format!("a whole number of pixels from 1 to {MAX_SIDE}")));
+            }
+        }
+        for (key, v) in [("fx", self.fx), ("fy", self.fy), ("depth_factor", self.depth_factor)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Some((key, format!("a positive `{key}`")));
+            }
+        }
+        for (key, v, side, axis) in [
+            ("cx", self.cx, self.width, "width"),
+            ("cy", self.cy, self.height, "height"),
+        ] {
+            if !(v.is_finite() && (0.0..=f64::from(side)).contains(&v)) {
+                return Some((
+                    key,
+                    format!("a principal point inside the image: `{key}` from 0 to the {axis} {side}"),
+                ));
+            }
+        }
+        let keys = ["k1", "k2", "p1", "p2", "k3"];
+        if let Some(k) = self.distortion.iter().position(|d| !d.is_finite()) {
+            return Some((keys[k], format!("a finite `{}`", keys[k])));
+        }
+        None
     }
 
     /// The camera as camera-file text (readable by [`Camera::parse`]).

@@ -10,7 +10,7 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
 use crate::dataset::camera::{Camera, KITTI_DEPTH_FACTOR};
 use crate::dataset::list::{parse_f64, split_fields};
 use crate::dataset::{choose_camera, Dataset, FrameRef, Layout};
-use crate::error::{read_text, Error, Result, Warning};
+use crate::error::{read_text, shorten, Error, Result, Warning};
 use crate::image::image_size;
 use crate::trajectory::{StampedPose, Trajectory};
 
@@ -32,6 +32,7 @@ pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
             "no PNG image (expected NNNNNN.png files)",
         ));
     }
+    check_numbering(&images)?;
 
     let times_path = dir.join("times.txt");
     let times = read_times(&times_path)?;
@@ -49,10 +50,12 @@ pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
     let frames: Vec<FrameRef> = images
         .iter()
         .zip(&times)
-        .map(|(p, &t)| FrameRef {
+        .map(|(p, &(t, line))| FrameRef {
             stamp: t,
             image: p.clone(),
             depth: None,
+            listed: Some((times_path.clone(), line)),
+            depth_listed: None,
         })
         .collect();
     if frames.is_empty() {
@@ -69,6 +72,7 @@ pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
             Ok((read_calib(&calib, w, h)?, "calib.txt (P0)".to_string()))
         })?;
 
+    let times: Vec<f64> = times.iter().map(|&(t, _)| t).collect();
     let ground_truth = read_ground_truth(dir, &times, &mut warnings)?;
     Ok(Dataset {
         layout: Layout::Kitti,
@@ -82,10 +86,47 @@ pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
     })
 }
 
-/// Reads `times.txt`: one time in seconds a line, ascending.
-pub fn read_times(path: &Path) -> Result<Vec<f64>> {
+/// The images of `image_0/`, sorted, are frames 0, 1, 2, ... and take the times of `times.txt` in
+/// that order: numbered names (`000000.png`) must follow each other, or every frame after a
+/// missing one would get the time and pose of another.
+fn check_numbering(images: &[PathBuf]) -> Result<()> {
+    let number = |p: &PathBuf| {
+        let stem = p.file_stem()?.to_str()?;
+        stem.bytes()
+            .all(|b| b.is_ascii_digit())
+            .then(|| stem.parse::<u64>().ok())
+            .flatten()
+            .map(|n| (n, stem.len()))
+    };
+    let Some((first, digits)) = number(&images[0]) else {
+        return Ok(());
+    };
+    for (k, p) in images.iter().enumerate().skip(1) {
+        let expected = first + k as u64;
+        match number(p) {
+            Some((n, _)) if n == expected => {}
+            _ => {
+                let missing = images[0].with_file_name(format!("{expected:0digits$}.png"));
+                return Err(Error::invalid(
+                    &missing,
+                    format!(
+                        "not found, expected the images of image_0/ numbered without a gap from \
+                         {} (this is frame {k}), but {} comes next",
+                        shorten(&images[0].file_name().unwrap_or_default().to_string_lossy(), 30),
+                        shorten(&p.file_name().unwrap_or_default().to_string_lossy(), 30),
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Reads `times.txt`: one time in seconds a line, ascending; each with its one-based line.
+/// Comments (`#`) and blank lines are skipped; anything else is an error naming the line.
+pub fn read_times(path: &Path) -> Result<Vec<(f64, usize)>> {
     let text = read_text(path)?;
-    let mut out: Vec<f64> = Vec::new();
+    let mut out: Vec<(f64, usize)> = Vec::new();
     for (i, raw) in text.split('\n').enumerate() {
         let Some(fields) = split_fields(raw) else {
             continue;
@@ -98,15 +139,15 @@ pub fn read_times(path: &Path) -> Result<Vec<f64>> {
             .flatten()
             .filter(|t| t.is_finite())
             .ok_or_else(|| Error::parse(path, i + 1, "one time in seconds", raw))?;
-        if out.last().is_some_and(|&prev| t <= prev) {
+        if let Some(&(prev, line)) = out.last().filter(|&&(prev, _)| t <= prev) {
             return Err(Error::parse(
                 path,
                 i + 1,
-                "a time later than the line before",
+                format!("a time later than {prev} of line {line}"),
                 raw,
             ));
         }
-        out.push(t);
+        out.push((t, i + 1));
     }
     Ok(out)
 }
@@ -140,6 +181,14 @@ pub fn read_calib(path: &Path, width: u32, height: u32) -> Result<Camera> {
         }
         let mut cam = Camera::pinhole(width, height, p[0], p[5], p[2], p[6]);
         cam.depth_factor = KITTI_DEPTH_FACTOR;
+        if let Some((_, expected)) = cam.problem() {
+            return Err(Error::parse(
+                path,
+                i + 1,
+                format!("P0 of a camera for the {width}x{height} images of image_0/, with {expected}"),
+                raw,
+            ));
+        }
         return Ok(cam);
     }
     Err(Error::invalid(

@@ -18,7 +18,7 @@ pub mod tum;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use crate::error::{Result, Warning};
+use crate::error::{shown, Error, Result, Warning};
 use crate::image::{load_depth, load_gray, DepthImage, GrayImage};
 use crate::trajectory::Trajectory;
 use camera::Camera;
@@ -34,6 +34,11 @@ pub struct FrameRef {
     pub image: PathBuf,
     /// The depth image associated with it, if any.
     pub depth: Option<PathBuf>,
+    /// The list file and one-based line that give the image (`rgb.txt`, KITTI's `times.txt`),
+    /// for messages; `None` where the layout has no list (7-Scenes).
+    pub listed: Option<(PathBuf, usize)>,
+    /// The list file and line that give the depth image (`depth.txt`).
+    pub depth_listed: Option<(PathBuf, usize)>,
 }
 
 /// One decoded frame.
@@ -141,25 +146,98 @@ impl Dataset {
     }
 
     /// Decodes frame `index` (gray image, and depth when `with_depth` and available).
+    ///
+    /// Every reader (`slam run`, `slam map`, `slam info`) reads frames here, and a frame that
+    /// cannot be used is an error, never skipped: a file that is missing or not a PNG/JPEG, a
+    /// depth image that is not 16-bit gray, an image of another size than the camera's, a depth
+    /// image of another size than its colour image. The error ([`Error::Frame`]) names the
+    /// file, the frame, its timestamp and the list line that names the file.
     pub fn load_frame(&self, index: usize, with_depth: bool) -> Result<Frame> {
         let r = self.frames.get(index).ok_or_else(|| {
-            crate::Error::data(format!(
+            Error::data(format!(
                 "frame {index} asked for, but {} has {} frames",
-                self.root.display(),
+                shown(&self.root),
                 self.frames.len()
             ))
         })?;
-        let gray = load_gray(&r.image)?;
+        let in_frame = |listed: &Option<(PathBuf, usize)>, e: Error| Error::Frame {
+            index,
+            stamp: r.stamp,
+            listed: listed.clone(),
+            source: Box::new(e),
+        };
+        let gray =
+            frame_file(&r.image, "image", load_gray).map_err(|e| in_frame(&r.listed, e))?;
         let depth = match (&r.depth, with_depth) {
-            (Some(p), true) => Some(load_depth(p, self.camera.depth_factor, self.depth_invalid)?),
+            (Some(p), true) => Some(
+                frame_file(p, "depth image", |p| {
+                    load_depth(p, self.camera.depth_factor, self.depth_invalid)
+                })
+                .map_err(|e| in_frame(&r.depth_listed, e))?,
+            ),
             _ => None,
         };
+        let size = |w: u32, h: u32| format!("{w}x{h}");
+        let (cam, image) = (
+            size(self.camera.width, self.camera.height),
+            size(gray.width, gray.height),
+        );
+        if image != cam {
+            let mut message = format!(
+                "image is {image}, expected {cam} as the camera says (camera from {})",
+                self.camera_source
+            );
+            if let (Some(d), Some(p)) = (&depth, &r.depth) {
+                let d = size(d.width, d.height);
+                if d == cam {
+                    message += &format!(", like its depth image {} ({d})", shown(p));
+                } else if d != image {
+                    message += &format!("; its depth image {} is {d}", shown(p));
+                }
+            }
+            return Err(in_frame(&r.listed, Error::invalid(&r.image, message)));
+        }
+        if let (Some(d), Some(p)) = (&depth, &r.depth) {
+            let d = size(d.width, d.height);
+            if d != image {
+                let message = format!(
+                    "depth image is {d}, expected {image} like the colour image {}",
+                    shown(&r.image)
+                );
+                return Err(in_frame(&r.depth_listed, Error::invalid(p, message)));
+            }
+        }
         Ok(Frame {
             index,
             stamp: r.stamp,
             gray,
             depth,
         })
+    }
+
+    /// An error unless the camera is usable ([`Camera::problem`]): a camera file is checked as
+    /// it is read, but a camera set by [`Dataset::with_camera`] or built in code is not.
+    pub fn check_camera(&self) -> Result<()> {
+        match self.camera.problem() {
+            Some((_, expected)) => Err(Error::data(format!(
+                "{}: the camera (from {}) cannot be used: expected {expected}",
+                shown(&self.root),
+                self.camera_source,
+            ))),
+            None => Ok(()),
+        }
+    }
+
+    /// Decodes every frame with its depth, in order, as [`Dataset::load_frame`] does for
+    /// `slam run` and `slam map`, and stops at the first that cannot be used (`slam info`'s
+    /// check). `progress(done, total)` is called after each frame.
+    pub fn check_frames(&self, progress: &mut dyn FnMut(usize, usize)) -> Result<()> {
+        self.check_camera()?;
+        for i in 0..self.frames.len() {
+            self.load_frame(i, true)?;
+            progress(i + 1, self.frames.len());
+        }
+        Ok(())
     }
 
     /// A lazy iterator over the frames, with depth; each `next` decodes one frame.
@@ -221,6 +299,16 @@ impl fmt::Display for Layout {
             Layout::SevenScenes => "7-Scenes",
         })
     }
+}
+
+/// Loads one file of a frame with `load`; a missing file says what was expected there.
+fn frame_file<T>(path: &Path, what: &str, load: impl FnOnce(&Path) -> Result<T>) -> Result<T> {
+    load(path).map_err(|e| match e {
+        Error::Io { path, source } if source.kind() == std::io::ErrorKind::NotFound => {
+            Error::invalid(&path, format!("not found, expected the {what} of this frame"))
+        }
+        e => e,
+    })
 }
 
 /// The folder's own `camera.txt`, if present.

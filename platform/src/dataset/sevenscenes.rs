@@ -61,15 +61,20 @@ pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
         ));
     }
 
+    // A folder with depth images has one for every frame: a missing one is an error when its
+    // frame is read, not a frame silently tracked without depth.
+    let depth_of = |stem: &str| dir.join(format!("{stem}.depth.png"));
+    let has_depth = colour.iter().any(|(_, stem, _)| depth_of(stem).is_file());
     let mut frames = Vec::with_capacity(colour.len());
     let mut poses = Vec::with_capacity(colour.len());
     for (index, stem, path) in &colour {
         let stamp = *index as f64 / FRAME_RATE;
-        let depth = dir.join(format!("{stem}.depth.png"));
         frames.push(FrameRef {
             stamp,
             image: path.clone(),
-            depth: depth.is_file().then_some(depth),
+            depth: has_depth.then(|| depth_of(stem)),
+            listed: None,
+            depth_listed: None,
         });
         let pose_path = dir.join(format!("{stem}.pose.txt"));
         if pose_path.is_file() {
@@ -182,7 +187,13 @@ pub fn read_intrinsics(path: &Path, width: u32, height: u32) -> Result<Camera> {
     }
     let mut c = Camera::pinhole(width, height, k[0], k[4], k[2], k[5]);
     c.depth_factor = SEVEN_SCENES_DEPTH_FACTOR;
-    Ok(c)
+    match c.problem() {
+        Some((_, expected)) => Err(Error::invalid(
+            path,
+            format!("expected the intrinsics of a camera for the {width}x{height} colour images, with {expected}"),
+        )),
+        None => Ok(c),
+    }
 }
 
 #[cfg(test)]

@@ -1,5 +1,7 @@
 //! TUM RGB-D folders: `rgb.txt`, optional `depth.txt` (associated to the colour images as
-//! `associate.py` does, within 0.02 s) and optional `groundtruth.txt`.
+//! `associate.py` does, within 0.02 s) and optional `groundtruth.txt`, read with the rules of
+//! [`crate::dataset::list`] (`rgb.txt` and `depth.txt` as frame lists: `timestamp filename`
+//! lines in time order).
 //!
 //! The camera is the one given (`--camera`), else the folder's `camera.txt` when present, else
 //! the `fr1`/`fr2`/`fr3` preset when the folder name or the list's comments name the sequence
@@ -9,7 +11,7 @@ use std::path::Path;
 
 use crate::dataset::associate::{associate, DEFAULT_MAX_DIFFERENCE};
 use crate::dataset::camera::{Camera, TUM_DEPTH_FACTOR};
-use crate::dataset::list::{read_file_list, FileList};
+use crate::dataset::list::{read_frame_list, FileList};
 use crate::dataset::{choose_camera, Dataset, FrameRef, Layout};
 use crate::error::{Error, Result, Warning};
 use crate::trajectory::Trajectory;
@@ -18,7 +20,7 @@ use crate::trajectory::Trajectory;
 /// instead of the folder's own (see [`Dataset::open_with`]).
 pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
     let rgb_path = dir.join("rgb.txt");
-    let rgb = read_file_list(&rgb_path)?;
+    let rgb = read_frame_list(&rgb_path)?;
     let mut warnings = rgb.warnings.clone();
     if rgb.entries.is_empty() {
         return Err(Error::invalid(
@@ -29,7 +31,7 @@ pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
 
     let depth_path = dir.join("depth.txt");
     let depth = if depth_path.is_file() {
-        let d = read_file_list(&depth_path)?;
+        let d = read_frame_list(&depth_path)?;
         warnings.extend(d.warnings.iter().cloned());
         Some(d)
     } else {
@@ -43,14 +45,16 @@ pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
             stamp: e.stamp,
             image: dir.join(&e.fields[0]),
             depth: None,
+            listed: Some((rgb_path.clone(), e.line)),
+            depth_listed: None,
         })
         .collect();
     if let Some(d) = &depth {
         for (i, j) in associate(&rgb.stamps(), &d.stamps(), 0.0, DEFAULT_MAX_DIFFERENCE) {
             frames[i].depth = Some(dir.join(&d.entries[j].fields[0]));
+            frames[i].depth_listed = Some((depth_path.clone(), d.entries[j].line));
         }
     }
-    frames.sort_by(|a, b| a.stamp.total_cmp(&b.stamp));
 
     let gt_path = dir.join("groundtruth.txt");
     let ground_truth = if gt_path.is_file() {

@@ -50,9 +50,54 @@ fn sniff(path: &Path, bytes: &[u8]) -> Result<Kind> {
     } else {
         Err(Error::invalid(
             path,
-            "not a PNG or JPEG image (unknown signature)",
+            "not a PNG or JPEG image (expected the PNG or JPEG signature in its first bytes)",
         ))
     }
+}
+
+/// The largest image side decoded: the tracker's (a header claiming more is refused before any
+/// pixel buffer is allocated).
+const MAX_SIDE: usize = slam_core::config::MAX_IMAGE_DIM;
+
+/// An error unless `width` x `height` is a size the tracker takes.
+fn check_size(path: &Path, width: usize, height: usize) -> Result<()> {
+    if (1..=MAX_SIDE).contains(&width) && (1..=MAX_SIDE).contains(&height) {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            path,
+            format!("image is {width}x{height}, expected 1 to {MAX_SIDE} pixels a side"),
+        ))
+    }
+}
+
+/// A PNG's pixel format for people: `an 8-bit gray PNG`, `a 16-bit RGB PNG`, ...
+fn png_format(bits: u8, color: png::ColorType) -> String {
+    let color = match color {
+        png::ColorType::Grayscale => "gray",
+        png::ColorType::GrayscaleAlpha => "gray+alpha",
+        png::ColorType::Rgb => "RGB",
+        png::ColorType::Rgba => "RGBA",
+        png::ColorType::Indexed => "palette",
+    };
+    let article = if bits == 8 { "an" } else { "a" };
+    format!("{article} {bits}-bit {color} PNG")
+}
+
+/// The message of a PNG the decoder refused.
+fn bad_png(path: &Path, e: png::DecodingError) -> Error {
+    Error::invalid(
+        path,
+        format!("bad PNG: {e} (expected a complete, uncorrupted PNG image)"),
+    )
+}
+
+/// The message of a JPEG the decoder refused.
+fn bad_jpeg(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::invalid(
+        path,
+        format!("bad JPEG: {e} (expected a complete, uncorrupted JPEG image)"),
+    )
 }
 
 fn read_bytes(path: &Path) -> Result<Vec<u8>> {
@@ -81,7 +126,7 @@ struct RawPng {
 
 fn decode_png(path: &Path, bytes: &[u8], expand: bool) -> Result<RawPng> {
     guarded(path, || {
-        let bad = |e: png::DecodingError| Error::invalid(path, format!("bad PNG: {e}"));
+        let bad = |e: png::DecodingError| bad_png(path, e);
         let mut decoder = png::Decoder::new(std::io::Cursor::new(bytes));
         decoder.set_transformations(if expand {
             png::Transformations::EXPAND
@@ -89,6 +134,8 @@ fn decode_png(path: &Path, bytes: &[u8], expand: bool) -> Result<RawPng> {
             png::Transformations::IDENTITY
         });
         let mut reader = decoder.read_info().map_err(bad)?;
+        let (width, height) = (reader.info().width, reader.info().height);
+        check_size(path, width as usize, height as usize)?;
         let size = reader
             .output_buffer_size()
             .ok_or_else(|| Error::invalid(path, "PNG too large"))?;
@@ -108,26 +155,34 @@ fn decode_png(path: &Path, bytes: &[u8], expand: bool) -> Result<RawPng> {
 
 fn decode_jpeg_gray(path: &Path, bytes: &[u8]) -> Result<GrayImage> {
     guarded(path, || {
-        let bad =
-            |e: zune_jpeg::errors::DecodeErrors| Error::invalid(path, format!("bad JPEG: {e}"));
-        let mut probe = JpegDecoder::new(ZCursor::new(bytes));
+        let bad = |e: zune_jpeg::errors::DecodeErrors| bad_jpeg(path, e);
+        // Strict: a truncated or corrupt stream is an error, not an image filled with gray.
+        let options = DecoderOptions::default()
+            .set_strict_mode(true)
+            .set_max_width(MAX_SIDE)
+            .set_max_height(MAX_SIDE);
+        let mut probe = JpegDecoder::new_with_options(ZCursor::new(bytes), options);
         probe.decode_headers().map_err(bad)?;
+        let header = probe
+            .info()
+            .ok_or_else(|| bad_jpeg(path, "no header"))?;
+        check_size(path, header.width as usize, header.height as usize)?;
         let gray_input = matches!(probe.input_colorspace(), Some(ColorSpace::Luma));
         let out = if gray_input {
             ColorSpace::Luma
         } else {
             ColorSpace::RGB
         };
-        let options = DecoderOptions::default().jpeg_set_out_colorspace(out);
+        let options = options.jpeg_set_out_colorspace(out);
         let mut decoder = JpegDecoder::new_with_options(ZCursor::new(bytes), options);
         let pixels = decoder.decode().map_err(bad)?;
         let info = decoder
             .info()
-            .ok_or_else(|| Error::invalid(path, "bad JPEG: no header"))?;
+            .ok_or_else(|| bad_jpeg(path, "no header"))?;
         let (width, height) = (info.width as u32, info.height as u32);
         let channels = if gray_input { 1 } else { 3 };
         if pixels.len() != width as usize * height as usize * channels {
-            return Err(Error::invalid(path, "bad JPEG: truncated pixel data"));
+            return Err(bad_jpeg(path, "truncated pixel data"));
         }
         Ok(GrayImage {
             width,
@@ -143,19 +198,14 @@ pub fn image_size(path: &Path) -> Result<(u32, u32)> {
     match sniff(path, &bytes)? {
         Kind::Png => guarded(path, || {
             let decoder = png::Decoder::new(std::io::Cursor::new(&bytes[..]));
-            let reader = decoder
-                .read_info()
-                .map_err(|e| Error::invalid(path, format!("bad PNG: {e}")))?;
+            let reader = decoder.read_info().map_err(|e| bad_png(path, e))?;
             let info = reader.info();
             Ok((info.width, info.height))
         }),
         Kind::Jpeg => guarded(path, || {
             let mut d = JpegDecoder::new(ZCursor::new(&bytes[..]));
-            d.decode_headers()
-                .map_err(|e| Error::invalid(path, format!("bad JPEG: {e}")))?;
-            let info = d
-                .info()
-                .ok_or_else(|| Error::invalid(path, "bad JPEG: no header"))?;
+            d.decode_headers().map_err(|e| bad_jpeg(path, e))?;
+            let info = d.info().ok_or_else(|| bad_jpeg(path, "no header"))?;
             Ok((info.width as u32, info.height as u32))
         }),
     }
@@ -177,8 +227,8 @@ pub fn decode_gray(path: &Path, bytes: &[u8]) -> Result<GrayImage> {
                 return Err(Error::invalid(
                     path,
                     format!(
-                        "expected an 8-bit image, found {}-bit {:?}",
-                        raw.bits, raw.color
+                        "expected an 8-bit gray or colour image, found {}",
+                        png_format(raw.bits, raw.color)
                     ),
                 ));
             }
@@ -221,8 +271,8 @@ pub fn decode_depth(
         return Err(Error::invalid(
             path,
             format!(
-                "expected a 16-bit gray PNG depth image, found {}-bit {:?}",
-                raw.bits, raw.color
+                "expected a 16-bit gray PNG depth image, found {}",
+                png_format(raw.bits, raw.color)
             ),
         ));
     }

@@ -190,6 +190,10 @@ struct EvalArgs {
 struct InfoArgs {
     #[command(flatten)]
     dataset: DatasetArgs,
+    /// Read the lists only: do not decode the frames (by default every frame is decoded and
+    /// checked as `slam run` reads it, and the first that cannot be used is an error).
+    #[arg(long)]
+    lists_only: bool,
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
@@ -266,6 +270,11 @@ fn emit(text: &str) -> Result<()> {
 fn info(args: &InfoArgs) -> Result<()> {
     let dataset = args.dataset.open()?;
     print_warnings(&dataset.warnings, 10);
+    if !args.lists_only {
+        let bar = progress_bar(dataset.len() as u64);
+        dataset.check_frames(&mut |i, _| bar.set_position(i as u64))?;
+        bar.finish_and_clear();
+    }
     let info = DatasetInfo::of(&dataset);
     if args.json {
         emit(&format!("{:#}\n", info.to_json()))
