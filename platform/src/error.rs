@@ -241,12 +241,18 @@ mod tests {
         let long = "a".repeat(40) + &"b".repeat(40);
         let s = shorten(&long, MAX_QUOTED_CHARS);
         assert_eq!(s.chars().count(), MAX_QUOTED_CHARS);
-        assert!(s.starts_with("aaaa") && s.ends_with("bbbb") && s.contains("..."), "{s}");
+        assert!(
+            s.starts_with("aaaa") && s.ends_with("bbbb") && s.contains("..."),
+            "{s}"
+        );
         let e = Error::parse(Path::new("x.txt"), 3, "a number", &"é".repeat(1000));
         assert!(e.to_string().chars().count() < 100, "{e}");
         let p = PathBuf::from("/d/".to_string() + &"x".repeat(1 << 20) + "/f.png");
         let e = Error::invalid(&p, "bad").to_string();
-        assert!(e.len() < MAX_PATH_CHARS + 10 && e.ends_with("x/f.png: bad"), "{e}");
+        assert!(
+            e.len() < MAX_PATH_CHARS + 10 && e.ends_with("x/f.png: bad"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -80,7 +80,12 @@ fn files(dir: &Path, sub: &str) -> Vec<PathBuf> {
 
 /// A PNG file of `w` x `h` pixels.
 fn png(path: &Path, w: u32, h: u32, color: png::ColorType, depth: png::BitDepth) {
-    let samples = color.samples() * if depth == png::BitDepth::Sixteen { 2 } else { 1 };
+    let samples = color.samples()
+        * if depth == png::BitDepth::Sixteen {
+            2
+        } else {
+            1
+        };
     let data: Vec<u8> = (0..w as usize * h as usize * samples)
         .map(|i| (i * 7 % 251) as u8)
         .collect();
@@ -109,12 +114,11 @@ fn truncate(path: &Path, keep: usize) {
     std::fs::write(path, &bytes[..keep.min(bytes.len())]).unwrap();
 }
 
-/// Overwrites `len` bytes of `path` from `at` with a pattern.
+/// Overwrites `len` bytes of `path` from `at` with 0xFF (in a JPEG, a marker where the image
+/// data should be: a JPEG has no checksum, and garbage that still decodes cannot be caught).
 fn corrupt(path: &Path, at: usize, len: usize) {
     let mut bytes = std::fs::read(path).unwrap();
-    for b in &mut bytes[at..at + len] {
-        *b ^= 0x5a;
-    }
+    bytes[at..at + len].fill(0xFF);
     std::fs::write(path, bytes).unwrap();
 }
 
@@ -149,14 +153,20 @@ fn a_truncated_or_corrupt_frame_stops_every_reader_naming_file_frame_and_line() 
     let len = std::fs::metadata(&rgb).unwrap().len() as usize;
     corrupt(&rgb, len / 2, 16);
     let e = every_reader_fails(&d, &format!("error: {}: bad PNG: ", rgb.display()));
-    assert!(e.ends_with("(frame 2, t = 0.066667, listed at rgb.txt:6)"), "{e}");
+    assert!(
+        e.ends_with("(frame 2, t = 0.066667, listed at rgb.txt:6)"),
+        "{e}"
+    );
 
     // A truncated depth PNG.
     let d = copy_dir(&seq, &dir.join("cut-depth"));
     let depth = files(&d, "depth")[0].clone();
     truncate(&depth, 100);
     let e = every_reader_fails(&d, &format!("error: {}: bad PNG: ", depth.display()));
-    assert!(e.ends_with("(frame 0, t = 0.000000, listed at depth.txt:4)"), "{e}");
+    assert!(
+        e.ends_with("(frame 0, t = 0.000000, listed at depth.txt:4)"),
+        "{e}"
+    );
 
     // A colour JPEG cut short, and one with garbage in its image data, listed in rgb.txt.
     let d = copy_dir(&seq, &dir.join("cut-jpeg"));
@@ -215,7 +225,11 @@ fn a_depth_png_of_the_wrong_bit_depth_or_kind_says_what_was_expected() {
             png::BitDepth::Eight,
             "an 8-bit gray PNG",
         ),
-        (png::ColorType::Rgb, png::BitDepth::Eight, "an 8-bit RGB PNG"),
+        (
+            png::ColorType::Rgb,
+            png::BitDepth::Eight,
+            "an 8-bit RGB PNG",
+        ),
         (
             png::ColorType::Rgb,
             png::BitDepth::Sixteen,
@@ -375,7 +389,10 @@ fn frame_lists_with_garbage_or_disorder_are_errors_naming_file_and_line() {
     // warning).
     std::fs::write(
         d.join("rgb.txt"),
-        format!("timestamp filename\n\n{}\n# the end\n\n", rgb_txt.replace('\n', "\n  \n")),
+        format!(
+            "timestamp filename\n\n{}\n# the end\n\n",
+            rgb_txt.replace('\n', "\n  \n")
+        ),
     )
     .unwrap();
     let o = slam(&["info", s(&d)]);
@@ -491,7 +508,10 @@ fn camera_files_with_a_key_twice_or_values_out_of_range_are_errors_naming_the_li
     let file = dir.join("wide.cam");
     std::fs::write(&file, good.replace("cx 79.5", "cx 1e9")).unwrap();
     let e = error_line(&slam(&["info", s(&seq), "--camera", s(&file)]), "--camera");
-    assert!(e.starts_with(&format!("error: {}:6: expected a principal point", file.display())));
+    assert!(e.starts_with(&format!(
+        "error: {}:6: expected a principal point",
+        file.display()
+    )));
     let mut cam = Camera::read(&seq.join("camera.txt")).unwrap();
     cam.cx = -3.0;
     let ds = Dataset::open(&seq).unwrap().with_camera(cam, "code");
@@ -603,16 +623,36 @@ fn kitti_folders_with_bad_images_lists_or_a_gap_are_errors() {
             img.display()
         )
     );
-    png(&img, 160, 120, png::ColorType::Grayscale, png::BitDepth::Eight);
+    png(
+        &img,
+        160,
+        120,
+        png::ColorType::Grayscale,
+        png::BitDepth::Eight,
+    );
 
     // An image of another size than the first (which gave the camera its size).
-    png(&img, 80, 120, png::ColorType::Grayscale, png::BitDepth::Eight);
+    png(
+        &img,
+        80,
+        120,
+        png::ColorType::Grayscale,
+        png::BitDepth::Eight,
+    );
     let e = error_line(&slam(&["info", s(&k)]), "info");
     assert!(
-        e.contains("image is 80x120, expected 160x120 as the camera says (camera from calib.txt (P0))"),
+        e.contains(
+            "image is 80x120, expected 160x120 as the camera says (camera from calib.txt (P0))"
+        ),
         "{e}"
     );
-    png(&img, 160, 120, png::ColorType::Grayscale, png::BitDepth::Eight);
+    png(
+        &img,
+        160,
+        120,
+        png::ColorType::Grayscale,
+        png::BitDepth::Eight,
+    );
 
     // Garbage in times.txt and poses.txt, a time out of order, a principal point outside.
     for (file, text, expected) in [
@@ -697,7 +737,13 @@ fn seven_scenes_folders_with_bad_frames_stop_every_reader() {
             depth.display()
         ),
     );
-    png(&depth, 160, 120, png::ColorType::Grayscale, png::BitDepth::Eight);
+    png(
+        &depth,
+        160,
+        120,
+        png::ColorType::Grayscale,
+        png::BitDepth::Eight,
+    );
     every_reader_fails(
         &d,
         &format!(
@@ -705,10 +751,20 @@ fn seven_scenes_folders_with_bad_frames_stop_every_reader() {
             depth.display()
         ),
     );
-    png(&depth, 160, 120, png::ColorType::Grayscale, png::BitDepth::Sixteen);
+    png(
+        &depth,
+        160,
+        120,
+        png::ColorType::Grayscale,
+        png::BitDepth::Sixteen,
+    );
 
     // Garbage in a pose file, intrinsics with the principal point outside the image.
-    std::fs::write(d.join("frame-000001.pose.txt"), "1 0 0 0\n0 1 0 0\nx\n0 0 0 1\n").unwrap();
+    std::fs::write(
+        d.join("frame-000001.pose.txt"),
+        "1 0 0 0\n0 1 0 0\nx\n0 0 0 1\n",
+    )
+    .unwrap();
     let e = error_line(&slam(&["info", s(&d)]), "pose");
     assert_eq!(
         e,
@@ -717,8 +773,16 @@ fn seven_scenes_folders_with_bad_frames_stop_every_reader() {
             d.join("frame-000001.pose.txt").display()
         )
     );
-    std::fs::write(d.join("frame-000001.pose.txt"), "1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n").unwrap();
-    std::fs::write(d.join("camera-intrinsics.txt"), "100 0 80\n0 100 480\n0 0 1\n").unwrap();
+    std::fs::write(
+        d.join("frame-000001.pose.txt"),
+        "1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n",
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("camera-intrinsics.txt"),
+        "100 0 80\n0 100 480\n0 0 1\n",
+    )
+    .unwrap();
     let e = error_line(&slam(&["info", s(&d)]), "intrinsics");
     assert_eq!(
         e,

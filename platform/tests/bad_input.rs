@@ -70,6 +70,15 @@ fn frames_decode_and_bad_frames_are_errors_naming_the_file() {
     let dir = tum_folder("bad-frames");
     let d = Dataset::open(&dir).unwrap();
     assert!(d.warnings.iter().any(|w| w.message.contains("ros-default")));
+    // The fallback camera is 640x480: these 4x2 images do not fit it.
+    let e = d.load_frame(0, true).unwrap_err().to_string();
+    assert!(
+        e.contains("rgb/1.png: image is 4x2, expected 640x480 as the camera says")
+            && e.ends_with("(frame 0, t = 1.000000, listed at rgb.txt:2)"),
+        "{e}"
+    );
+    let camera = platform::dataset::camera::Camera::pinhole(4, 2, 2.0, 2.0, 2.0, 1.0);
+    let d = d.with_camera(camera, "test");
     let mut frames = d.frames();
     let f = frames.next().unwrap().unwrap();
     assert_eq!(f.gray.data, vec![200; 8]);

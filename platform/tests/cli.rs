@@ -112,7 +112,20 @@ fn info_reads_real_folders_positional_or_with_dataset() {
         return;
     };
     let d = dir.to_str().unwrap();
+    // The images are not shipped: `slam info` checks the frames as `slam run` reads them, and
+    // stops at the first; `--lists-only` summarises the lists.
     let o = slam(&["info", d]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!(
+            "error: {}: not found, expected the image of this frame (frame 0, t = \
+             1305031102.175304, listed at rgb.txt:4)",
+            dir.join("rgb/1305031102.175304.png").display()
+        )),
+        "{err}"
+    );
+    let o = slam(&["info", d, "--lists-only"]);
     let (out, err) = text(&o);
     assert!(o.status.success(), "{err}");
     assert!(
@@ -122,14 +135,14 @@ fn info_reads_real_folders_positional_or_with_dataset() {
     assert!(out.contains("3000 poses"), "{out}");
     assert!(err.contains("rgb.txt:3: header line without `#`"), "{err}");
 
-    let o = slam(&["info", "--dataset", d, "--json"]);
+    let o = slam(&["info", "--dataset", d, "--json", "--lists-only"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["frames"], 798);
     assert_eq!(v["frames_with_gt"], 796);
     assert!((v["rate_hz"].as_f64().unwrap() - 29.99).abs() < 0.01);
     assert!((v["gt_coverage"].as_f64().unwrap() - 1.0).abs() < 1e-12);
 
-    let o = slam(&["info", "--tum", d, "--camera", "fr3"]);
+    let o = slam(&["info", "--tum", d, "--camera", "fr3", "--lists-only"]);
     let (out, _) = text(&o);
     assert!(
         out.contains("fx 535.4") && out.contains("--camera fr3"),

@@ -190,7 +190,10 @@ impl Camera {
                 return Err(Error::parse(
                     path,
                     line,
-                    format!("each key once, but `{}` was given on line {first}", names[k]),
+                    format!(
+                        "each key once, but `{}` was given on line {first}",
+                        names[k]
+                    ),
                     raw,
                 ));
             }
@@ -225,7 +228,10 @@ impl Camera {
             if v >= 1.0 && v <= MAX_SIDE as f64 && v.fract() == 0.0 {
                 Ok(v as u32)
             } else {
-                Err(at(k, format!("a whole number of pixels from 1 to {MAX_SIDE}")))
+                Err(at(
+                    k,
+                    format!("a whole number of pixels from 1 to {MAX_SIDE}"),
+                ))
             }
         };
         let cam = Camera {
@@ -254,10 +260,17 @@ impl Camera {
     pub fn problem(&self) -> Option<(&'static str, String)> {
         for (key, side) in [("width", self.width), ("height", self.height)] {
             if !(1..=MAX_SIDE as u32).contains(&side) {
-                return Some((key, format!("a whole number of pixels from 1 to {MAX_SIDE}")));
+                return Some((
+                    key,
+                    format!("a whole number of pixels from 1 to {MAX_SIDE}"),
+                ));
             }
         }
-        for (key, v) in [("fx", self.fx), ("fy", self.fy), ("depth_factor", self.depth_factor)] {
+        for (key, v) in [
+            ("fx", self.fx),
+            ("fy", self.fy),
+            ("depth_factor", self.depth_factor),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 return Some((key, format!("a positive `{key}`")));
             }
@@ -269,7 +282,9 @@ impl Camera {
             if !(v.is_finite() && (0.0..=f64::from(side)).contains(&v)) {
                 return Some((
                     key,
-                    format!("a principal point inside the image: `{key}` from 0 to the {axis} {side}"),
+                    format!(
+                        "a principal point inside the image: `{key}` from 0 to the {axis} {side}"
+                    ),
                 ));
             }
         }

@@ -112,7 +112,10 @@ fn check_numbering(images: &[PathBuf]) -> Result<()> {
                     format!(
                         "not found, expected the images of image_0/ numbered without a gap from \
                          {} (this is frame {k}), but {} comes next",
-                        shorten(&images[0].file_name().unwrap_or_default().to_string_lossy(), 30),
+                        shorten(
+                            &images[0].file_name().unwrap_or_default().to_string_lossy(),
+                            30
+                        ),
                         shorten(&p.file_name().unwrap_or_default().to_string_lossy(), 30),
                     ),
                 ));
@@ -185,7 +188,9 @@ pub fn read_calib(path: &Path, width: u32, height: u32) -> Result<Camera> {
             return Err(Error::parse(
                 path,
                 i + 1,
-                format!("P0 of a camera for the {width}x{height} images of image_0/, with {expected}"),
+                format!(
+                    "P0 of a camera for the {width}x{height} images of image_0/, with {expected}"
+                ),
                 raw,
             ));
         }

@@ -252,7 +252,9 @@ mod tests {
             "rgb.txt:3: expected a timestamp later than 3.0 of line 2 (frames are listed in time \
              order), found `2.0 rgb/b.png`"
         );
-        let e = frames("1.0 rgb/a.png\n1.0 rgb/b.png\n").unwrap_err().to_string();
+        let e = frames("1.0 rgb/a.png\n1.0 rgb/b.png\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("rgb.txt:2: expected a timestamp later than 1.0 of line 1"));
         let e = frames("1.0 rgb/my image.png\n").unwrap_err().to_string();
         assert_eq!(
@@ -263,8 +265,11 @@ mod tests {
 
     #[test]
     fn a_byte_order_mark_does_not_drop_the_first_line() {
-        let l = parse_frame_list(Path::new("rgb.txt"), "\u{feff}1.0 rgb/a.png\n2.0 rgb/b.png\n")
-            .unwrap();
+        let l = parse_frame_list(
+            Path::new("rgb.txt"),
+            "\u{feff}1.0 rgb/a.png\n2.0 rgb/b.png\n",
+        )
+        .unwrap();
         assert_eq!(l.stamps(), vec![1.0, 2.0]);
         assert!(l.warnings.is_empty(), "{:?}", l.warnings);
     }

@@ -166,8 +166,7 @@ impl Dataset {
             listed: listed.clone(),
             source: Box::new(e),
         };
-        let gray =
-            frame_file(&r.image, "image", load_gray).map_err(|e| in_frame(&r.listed, e))?;
+        let gray = frame_file(&r.image, "image", load_gray).map_err(|e| in_frame(&r.listed, e))?;
         let depth = match (&r.depth, with_depth) {
             (Some(p), true) => Some(
                 frame_file(p, "depth image", |p| {
@@ -305,7 +304,10 @@ impl fmt::Display for Layout {
 fn frame_file<T>(path: &Path, what: &str, load: impl FnOnce(&Path) -> Result<T>) -> Result<T> {
     load(path).map_err(|e| match e {
         Error::Io { path, source } if source.kind() == std::io::ErrorKind::NotFound => {
-            Error::invalid(&path, format!("not found, expected the {what} of this frame"))
+            Error::invalid(
+                &path,
+                format!("not found, expected the {what} of this frame"),
+            )
         }
         e => e,
     })

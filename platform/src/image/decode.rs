@@ -109,7 +109,7 @@ fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T>) -> Result<T> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or_else(|_| {
         Err(Error::invalid(
             path,
-            "the image decoder failed on this file",
+            "the image decoder failed on this file (expected a readable PNG or JPEG image)",
         ))
     })
 }
@@ -163,9 +163,7 @@ fn decode_jpeg_gray(path: &Path, bytes: &[u8]) -> Result<GrayImage> {
             .set_max_height(MAX_SIDE);
         let mut probe = JpegDecoder::new_with_options(ZCursor::new(bytes), options);
         probe.decode_headers().map_err(bad)?;
-        let header = probe
-            .info()
-            .ok_or_else(|| bad_jpeg(path, "no header"))?;
+        let header = probe.info().ok_or_else(|| bad_jpeg(path, "no header"))?;
         check_size(path, header.width as usize, header.height as usize)?;
         let gray_input = matches!(probe.input_colorspace(), Some(ColorSpace::Luma));
         let out = if gray_input {
@@ -176,9 +174,7 @@ fn decode_jpeg_gray(path: &Path, bytes: &[u8]) -> Result<GrayImage> {
         let options = options.jpeg_set_out_colorspace(out);
         let mut decoder = JpegDecoder::new_with_options(ZCursor::new(bytes), options);
         let pixels = decoder.decode().map_err(bad)?;
-        let info = decoder
-            .info()
-            .ok_or_else(|| bad_jpeg(path, "no header"))?;
+        let info = decoder.info().ok_or_else(|| bad_jpeg(path, "no header"))?;
         let (width, height) = (info.width as u32, info.height as u32);
         let channels = if gray_input { 1 } else { 3 };
         if pixels.len() != width as usize * height as usize * channels {

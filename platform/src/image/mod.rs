@@ -6,6 +6,11 @@
 //!   `(R*4899 + G*9617 + B*1868 + 8192) >> 14`; gray images pass unchanged; alpha is ignored.
 //! - 16-bit gray depth PNGs are divided by the depth factor into metres; 0, and the optional
 //!   extra invalid value (65535 in 7-Scenes), become 0.0, which means "no depth".
+//! - A file that cannot be used is an error naming it and what was expected: not a PNG or
+//!   JPEG, truncated or corrupt (PNG chunks are CRC-checked; JPEGs are decoded in strict mode,
+//!   but a JPEG has no checksum, so damage that still decodes cannot be seen), a colour image
+//!   that is not 8-bit, a depth image that is not a 16-bit gray PNG, or a side larger than the
+//!   tracker's 4096 pixels (refused from the header, before any pixel buffer is allocated).
 //! - [`encode_png`] and [`write_png`] write 8- or 16-bit gray or RGB PNGs.
 
 mod decode;
