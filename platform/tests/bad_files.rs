@@ -5,21 +5,11 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
+use common::{slam, stderr};
 use platform::dataset::camera::Camera;
 use platform::dataset::Dataset;
-
-fn slam(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_slam"))
-        .args(args)
-        .output()
-        .expect("run slam")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
-}
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -89,11 +79,7 @@ fn png(path: &Path, w: u32, h: u32, color: png::ColorType, depth: png::BitDepth)
     let data: Vec<u8> = (0..w as usize * h as usize * samples)
         .map(|i| (i * 7 % 251) as u8)
         .collect();
-    let file = std::fs::File::create(path).unwrap();
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
-    enc.set_color(color);
-    enc.set_depth(depth);
-    enc.write_header().unwrap().write_image_data(&data).unwrap();
+    common::write_png(path, w, h, color, depth, &data);
 }
 
 /// A colour JPEG file of `w` x `h` pixels with some texture.

@@ -4,19 +4,11 @@
 
 mod common;
 
-use std::path::Path;
-
 use platform::dataset::Dataset;
 use platform::image::{load_depth, load_gray};
 use platform::trajectory::Trajectory;
 
-fn png(path: &Path, w: u32, h: u32, color: png::ColorType, depth: png::BitDepth, data: &[u8]) {
-    let file = std::fs::File::create(path).unwrap();
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
-    enc.set_color(color);
-    enc.set_depth(depth);
-    enc.write_header().unwrap().write_image_data(data).unwrap();
-}
+use common::write_png as png;
 
 fn tum_folder(name: &str) -> std::path::PathBuf {
     let dir = common::scratch(name);

@@ -70,6 +70,36 @@ pub fn room_static(out: &Path, frames: usize, size: Option<(u32, u32)>) -> PathB
     out.to_path_buf()
 }
 
+/// Runs the `slam` binary with `args`.
+pub fn slam(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_slam"))
+        .args(args)
+        .output()
+        .expect("run slam")
+}
+
+/// The stderr of a command, as text.
+pub fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+/// Writes a PNG file of `w` x `h` pixels (`data` as the encoder takes it: 16-bit samples
+/// big-endian).
+pub fn write_png(
+    path: &Path,
+    w: u32,
+    h: u32,
+    color: png::ColorType,
+    depth: png::BitDepth,
+    data: &[u8],
+) {
+    let file = std::fs::File::create(path).unwrap();
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
+    enc.set_color(color);
+    enc.set_depth(depth);
+    enc.write_header().unwrap().write_image_data(data).unwrap();
+}
+
 /// Reads a shared ground-truth file.
 pub fn ground_truth(dataset: &str) -> Option<Trajectory> {
     let dir = shared(dataset)?;
