@@ -267,6 +267,19 @@ fn a_missing_frame_file_stops_every_reader() {
             rgb.display()
         ),
     );
+    // With two bad frames, the first in frame order is reported, however many threads check.
+    std::fs::remove_file(files(&d, "rgb")[1].clone()).unwrap();
+    let ds = Dataset::open(&d).unwrap();
+    for threads in 1..=4 {
+        let mut seen = 0;
+        let e = ds.check_frames(threads, &mut |i, _| seen = seen.max(i));
+        let e = e.unwrap_err().to_string();
+        assert!(
+            e.contains("(frame 1, t = 0.033333, listed at rgb.txt:5)"),
+            "{threads}: {e}"
+        );
+        assert!(seen <= 1, "{threads}: {seen} frames said to be checked");
+    }
     let d = copy_dir(&seq, &dir.join("no-depth"));
     let depth = files(&d, "depth")[1].clone();
     std::fs::remove_file(&depth).unwrap();
@@ -501,7 +514,7 @@ fn camera_files_with_a_key_twice_or_values_out_of_range_are_errors_naming_the_li
     let mut cam = Camera::read(&seq.join("camera.txt")).unwrap();
     cam.cx = -3.0;
     let ds = Dataset::open(&seq).unwrap().with_camera(cam, "code");
-    let e = ds.check_frames(&mut |_, _| {}).unwrap_err().to_string();
+    let e = ds.check_frames(2, &mut |_, _| {}).unwrap_err().to_string();
     assert_eq!(
         e,
         format!(

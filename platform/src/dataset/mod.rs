@@ -227,16 +227,63 @@ impl Dataset {
         }
     }
 
-    /// Decodes every frame with its depth, in order, as [`Dataset::load_frame`] does for
-    /// `slam run` and `slam map`, and stops at the first that cannot be used (`slam info`'s
-    /// check). `progress(done, total)` is called after each frame.
-    pub fn check_frames(&self, progress: &mut dyn FnMut(usize, usize)) -> Result<()> {
+    /// Decodes every frame with its depth, as [`Dataset::load_frame`] does for `slam run` and
+    /// `slam map`, and returns the error of the first frame (in frame order) that cannot be
+    /// used (`slam info`'s check). The frames are shared among `threads` threads (at least 1);
+    /// `progress(done, total)` is called now and then from the calling thread.
+    pub fn check_frames(
+        &self,
+        threads: usize,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<()> {
+        use std::sync::atomic::{AtomicUsize, Ordering};
         self.check_camera()?;
-        for i in 0..self.frames.len() {
-            self.load_frame(i, true)?;
-            progress(i + 1, self.frames.len());
+        let n = self.frames.len();
+        let threads = threads.clamp(1, n.max(1));
+        let done = AtomicUsize::new(0);
+        // The lowest index that failed so far: workers stop past it.
+        let first_bad = AtomicUsize::new(usize::MAX);
+        // Worker `k` takes frames k, k + threads, ... in order, up to its first failure, and
+        // calls `tick` after each good one.
+        let work = |k: usize, tick: &mut dyn FnMut()| -> Option<(usize, Error)> {
+            for i in (k..n).step_by(threads) {
+                if i > first_bad.load(Ordering::Relaxed) {
+                    return None;
+                }
+                if let Err(e) = self.load_frame(i, true) {
+                    first_bad.fetch_min(i, Ordering::Relaxed);
+                    return Some((i, e));
+                }
+                done.fetch_add(1, Ordering::Relaxed);
+                tick();
+            }
+            None
+        };
+        let mut failures: Vec<(usize, Error)> = std::thread::scope(|scope| {
+            let workers: Vec<_> = (1..threads)
+                .map(|k| scope.spawn(move || work(k, &mut || {})))
+                .collect();
+            // The calling thread is worker 0, and reports the progress.
+            let mut failures: Vec<(usize, Error)> =
+                work(0, &mut || progress(done.load(Ordering::Relaxed), n))
+                    .into_iter()
+                    .collect();
+            for w in workers {
+                match w.join() {
+                    Ok(failure) => failures.extend(failure),
+                    Err(panic) => std::panic::resume_unwind(panic),
+                }
+            }
+            failures
+        });
+        failures.sort_by_key(|(i, _)| *i);
+        match failures.into_iter().next() {
+            Some((_, e)) => Err(e),
+            None => {
+                progress(n, n);
+                Ok(())
+            }
         }
-        Ok(())
     }
 
     /// A lazy iterator over the frames, with depth; each `next` decodes one frame.

@@ -272,7 +272,8 @@ fn info(args: &InfoArgs) -> Result<()> {
     print_warnings(&dataset.warnings, 10);
     if !args.lists_only {
         let bar = progress_bar(dataset.len() as u64);
-        dataset.check_frames(&mut |i, _| bar.set_position(i as u64))?;
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        dataset.check_frames(threads, &mut |i, _| bar.set_position(i as u64))?;
         bar.finish_and_clear();
     }
     let info = DatasetInfo::of(&dataset);
