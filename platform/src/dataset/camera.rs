@@ -23,7 +23,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::dataset::list::{parse_f64, split_fields};
-use crate::error::{read_text, strip_bom, Error, Result};
+use crate::error::{read_text, shorten, strip_bom, Error, Result, MAX_PATH_CHARS};
 
 /// The largest image side a camera may have: the tracker's (`slam_core`'s `MAX_IMAGE_DIM`).
 pub const MAX_SIDE: usize = slam_core::config::MAX_IMAGE_DIM;
@@ -117,7 +117,8 @@ impl Camera {
             return Camera::read(path);
         }
         Err(Error::data(format!(
-            "`{spec}` is neither a camera preset ({}) nor an existing camera file",
+            "`{}` is neither a camera preset ({}) nor an existing camera file",
+            shorten(spec, MAX_PATH_CHARS),
             PRESET_NAMES.join(", ")
         )))
     }

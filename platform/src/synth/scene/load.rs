@@ -61,6 +61,7 @@ impl Scene {
         let file: SceneFile = toml::from_str(text).map_err(|e| {
             let line = e.span().map(|s| line_of(text, s.start)).unwrap_or(1);
             let message = e.message().trim().replace('\n', " ");
+            let message = crate::error::shorten(&message, crate::error::MAX_PATH_CHARS);
             Error::parse(
                 path,
                 line,
