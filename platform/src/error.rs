@@ -25,9 +25,13 @@ pub fn shorten(text: &str, max: usize) -> Cow<'_, str> {
     let keep = max - 3;
     let head = keep - keep / 3;
     let tail = keep - head;
-    let start: String = text.chars().take(head).collect();
-    let end: String = text.chars().skip(count - tail).collect();
-    Cow::Owned(format!("{start}...{end}"))
+    // Byte offsets of the cuts, found from either end (a long text is not walked twice).
+    let start = text.char_indices().nth(head).map_or(text.len(), |(i, _)| i);
+    let end = match tail.checked_sub(1) {
+        Some(k) => text.char_indices().rev().nth(k).map_or(0, |(i, _)| i),
+        None => text.len(),
+    };
+    Cow::Owned(format!("{}...{}", &text[..start], &text[end..]))
 }
 
 /// A path as messages show it: cut to [`MAX_PATH_CHARS`] by [`shorten`].
@@ -238,6 +242,9 @@ mod tests {
     #[test]
     fn long_text_is_cut_to_its_start_and_end() {
         assert_eq!(shorten("abc", 5), "abc");
+        assert_eq!(shorten("abcdef", 5), "ab...");
+        assert_eq!(shorten("abcdefgh", 7), "abc...h");
+        assert_eq!(shorten(&"é".repeat(100), 60).chars().count(), 60);
         let long = "a".repeat(40) + &"b".repeat(40);
         let s = shorten(&long, MAX_QUOTED_CHARS);
         assert_eq!(s.chars().count(), MAX_QUOTED_CHARS);

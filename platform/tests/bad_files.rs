@@ -419,7 +419,14 @@ fn a_hundred_megabyte_line_gives_a_short_message() {
         ),
     ] {
         std::fs::write(d.join("rgb.txt"), text).unwrap();
-        for cmd in ["info", "run", "map"] {
+        // The file name goes through the frame reader of each command; the list is read by
+        // the same code for all of them.
+        let cmds: &[&str] = if expected.starts_with("aaa.png") {
+            &["info", "run", "map"]
+        } else {
+            &["info"]
+        };
+        for &cmd in cmds {
             let mut args = vec![cmd, s(&d)];
             if cmd == "map" {
                 args.extend(["--gt-poses", "--out", s(&bt)]);
