@@ -26,7 +26,7 @@ use slam_core::{
 };
 
 use crate::dataset::{Dataset, Layout};
-use crate::error::{Error, Result};
+use crate::error::{shown, Error, Result};
 use crate::eval::{evaluate, EvalOptions, EvalReport};
 use crate::pose::isometry_from_pose;
 use crate::trajectory::{StampedPose, Trajectory};
@@ -163,35 +163,14 @@ pub fn run_dataset(
         ));
     }
     untrackable(dataset)?;
+    dataset.check_camera()?;
     let camera = PinholeCamera::new(cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
     let n = max_frames.unwrap_or(usize::MAX).min(dataset.len());
     let mut depth_mm: Vec<u16> = Vec::new();
     let mut load = |i: usize| -> Result<HostFrame> {
+        // Sizes are checked there: image as the camera, depth as the image.
         let f = dataset.load_frame(i, true)?;
-        let (fw, fh) = (f.gray.width as usize, f.gray.height as usize);
-        if (fw, fh) != (w, h) {
-            return Err(Error::data(format!(
-                "{} frame {i} (t = {:.6}): image is {fw}x{fh}, expected {w}x{h} as the camera says",
-                dataset.root.display(),
-                f.stamp
-            )));
-        }
         let depth = match &f.depth {
-            Some(d) if (d.width as usize, d.height as usize) != (w, h) => {
-                let r = &dataset.frames[i];
-                let file = r.depth.as_deref().unwrap_or(&r.image);
-                return Err(Error::invalid(
-                    file,
-                    format!(
-                        "depth image is {}x{}, expected {w}x{h} like the colour image {} \
-                         (frame {i}, t = {:.6})",
-                        d.width,
-                        d.height,
-                        r.image.display(),
-                        f.stamp
-                    ),
-                ));
-            }
             Some(d) => {
                 crate::mapping::depth_mm(d, &mut depth_mm);
                 Some(std::mem::take(&mut depth_mm))
@@ -206,8 +185,8 @@ pub fn run_dataset(
         })
     };
     let place =
-        |i: usize, stamp: f64| format!("{} frame {i} (t = {stamp:.6})", dataset.root.display());
-    let name = dataset.root.display().to_string();
+        |i: usize, stamp: f64| format!("{} frame {i} (t = {stamp:.6})", shown(&dataset.root));
+    let name = shown(&dataset.root).to_string();
     let source = FrameSource {
         name: &name,
         load: &mut load,

@@ -4,19 +4,11 @@
 
 mod common;
 
-use std::path::Path;
-
 use platform::dataset::Dataset;
 use platform::image::{load_depth, load_gray};
 use platform::trajectory::Trajectory;
 
-fn png(path: &Path, w: u32, h: u32, color: png::ColorType, depth: png::BitDepth, data: &[u8]) {
-    let file = std::fs::File::create(path).unwrap();
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
-    enc.set_color(color);
-    enc.set_depth(depth);
-    enc.write_header().unwrap().write_image_data(data).unwrap();
-}
+use common::write_png as png;
 
 fn tum_folder(name: &str) -> std::path::PathBuf {
     let dir = common::scratch(name);
@@ -70,6 +62,15 @@ fn frames_decode_and_bad_frames_are_errors_naming_the_file() {
     let dir = tum_folder("bad-frames");
     let d = Dataset::open(&dir).unwrap();
     assert!(d.warnings.iter().any(|w| w.message.contains("ros-default")));
+    // The fallback camera is 640x480: these 4x2 images do not fit it.
+    let e = d.load_frame(0, true).unwrap_err().to_string();
+    assert!(
+        e.contains("rgb/1.png: image is 4x2, expected 640x480 as the camera says")
+            && e.ends_with("(frame 0, t = 1.000000, listed at rgb.txt:2)"),
+        "{e}"
+    );
+    let camera = platform::dataset::camera::Camera::pinhole(4, 2, 2.0, 2.0, 2.0, 1.0);
+    let d = d.with_camera(camera, "test");
     let mut frames = d.frames();
     let f = frames.next().unwrap().unwrap();
     assert_eq!(f.gray.data, vec![200; 8]);

@@ -194,6 +194,10 @@ struct EvalArgs {
 struct InfoArgs {
     #[command(flatten)]
     dataset: DatasetArgs,
+    /// Read the lists only: do not decode the frames (by default every frame is decoded and
+    /// checked as `slam run` reads it, and the first that cannot be used is an error).
+    #[arg(long)]
+    lists_only: bool,
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
@@ -270,6 +274,12 @@ fn emit(text: &str) -> Result<()> {
 fn info(args: &InfoArgs) -> Result<()> {
     let dataset = args.dataset.open()?;
     print_warnings(&dataset.warnings, 10);
+    if !args.lists_only {
+        let bar = progress_bar(dataset.len() as u64);
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        dataset.check_frames(threads, &mut |i, _| bar.set_position(i as u64))?;
+        bar.finish_and_clear();
+    }
     let info = DatasetInfo::of(&dataset);
     if args.json {
         emit(&format!("{:#}\n", info.to_json()))
