@@ -10,6 +10,8 @@
 //!   PLY clouds (`slam map`).
 //! - [`mapping`]: `slam map`, the occupancy octree and dense cloud of a dataset; [`cloud`]:
 //!   the dense cloud and its voxel filter.
+//! - [`output`]: output files written whole or not at all (temporary name, then rename), and
+//!   output paths checked before the work.
 //! - [`pose`]: the core's poses as host isometries and back.
 //! - [`synth`]: synthetic TUM RGB-D sequences with exact ground truth (`slam synth`).
 //!
@@ -24,6 +26,7 @@ pub mod eval;
 pub mod export;
 pub mod image;
 pub mod mapping;
+pub mod output;
 pub mod pose;
 pub mod run;
 pub mod synth;

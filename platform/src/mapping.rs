@@ -12,16 +12,20 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use nalgebra::Isometry3;
-use slam_core::config::OctreeConfig;
+use slam_core::config::{
+    OctreeConfig, MAX_OCTREE_RESOLUTION_M, MAX_RAY_CELLS, MIN_OCTREE_RESOLUTION_M,
+};
 use slam_core::geometry::camera::PinholeCamera;
 use slam_core::image::DepthView;
+use slam_core::map::octree::pool::LEAF_BLOCK_BYTES;
 use slam_core::map::{update_set_storage_bytes, Octree, OctreeStats, UpdateSet};
 
 use crate::cloud::{frame_points, voxel_filter};
 use crate::dataset::Dataset;
 use crate::error::{Error, Result};
-use crate::export::octomap_bt::write_bt;
-use crate::export::ply::{write_ply, CloudPoint};
+use crate::export::octomap_bt::bt_bytes;
+use crate::export::ply::{ply_bytes, CloudPoint};
+use crate::output::Staged;
 use crate::pose::{isometry_from_pose, pose_from_isometry};
 use crate::trajectory::Trajectory;
 
@@ -155,7 +159,147 @@ fn zeroed_buffer(bytes: usize, what: &str) -> Result<Vec<u8>> {
     Ok(vec![0u8; bytes])
 }
 
-/// Builds the map of `dataset` and writes `bt` (and `cloud`, when given).
+/// Smallest and largest octree cell side the core accepts, metres
+/// ([`OctreeConfig::resolution_m`]).
+pub const RESOLUTION_RANGE_M: (f32, f32) = (MIN_OCTREE_RESOLUTION_M, MAX_OCTREE_RESOLUTION_M);
+
+/// Checks `--resolution` and `--max-range` against what the octree holds: a cell side in
+/// [`RESOLUTION_RANGE_M`], and rays of at most [`MAX_RAY_CELLS`] cells. The messages name the
+/// flags and give the valid range.
+pub fn check_resolution(octree: &OctreeConfig) -> Result<()> {
+    let (r, range) = (octree.resolution_m, octree.max_range_m);
+    let (lo, hi) = RESOLUTION_RANGE_M;
+    if !(lo..=hi).contains(&r) {
+        return Err(Error::data(format!(
+            "--resolution {r}: expected a cell side from {lo} to {hi} metres"
+        )));
+    }
+    if !(range.is_finite() && range > 0.0) {
+        return Err(Error::data(format!(
+            "--max-range {range}: expected a positive range in metres"
+        )));
+    }
+    let longest = MAX_RAY_CELLS as f32 * r;
+    if range > longest {
+        return Err(Error::data(format!(
+            "--max-range {range} m is longer than the octree walks at --resolution {r} m: rays \
+             are at most {MAX_RAY_CELLS} cells ({longest} m); give --max-range up to {longest} \
+             or --resolution of at least {}",
+            range / MAX_RAY_CELLS as f32
+        )));
+    }
+    Ok(())
+}
+
+/// Bytes of the octree pool a leaf takes at the least (a leaf block holds 8 leaves).
+const LEAF_BYTES: f64 = (LEAF_BLOCK_BYTES / 8) as f64;
+
+/// A lower estimate of the octree pool bytes that inserting `depth` alone takes at cell side
+/// `resolution` (one pixel in `pixel_step`, rays cut at `max_range`).
+///
+/// A ray crosses at least one cell per `sqrt(3) * resolution` of its length. Beyond the range
+/// where a ray is more than a cell diagonal away from its neighbours, no other ray crosses its
+/// cells; nearer, the rays share cells, and a ray is charged its share of the cross-section
+/// only. Every cell is a leaf of at least [`LEAF_BYTES`] bytes.
+pub fn frame_pool_bytes_at_least(
+    cam: &crate::dataset::camera::Camera,
+    depth: &crate::image::DepthImage,
+    resolution: f64,
+    max_range: f64,
+    pixel_step: usize,
+) -> f64 {
+    let diagonal = 3f64.sqrt() * resolution;
+    let step = pixel_step.max(1);
+    let f = cam.fx.min(cam.fy);
+    let mut cells = 0.0;
+    for y in (0..depth.height as usize).step_by(step) {
+        for x in (0..depth.width as usize).step_by(step) {
+            let d = f64::from(depth.data[y * depth.width as usize + x]);
+            if !(d > 0.0) {
+                continue;
+            }
+            let (u, v) = ((x as f64 - cam.cx) / cam.fx, (y as f64 - cam.cy) / cam.fy);
+            let norm = (u * u + v * v + 1.0).sqrt();
+            let length = (d * norm).min(max_range);
+            // The angle to a neighbouring ray, smallest across the ray (cos^2 off axis).
+            let theta = step as f64 / (f * norm * norm);
+            let apart = diagonal / theta;
+            let near = length.min(apart);
+            cells += theta * theta * near.powi(3) / (3.0 * diagonal * diagonal * diagonal);
+            cells += (length - apart).max(0.0) / diagonal;
+        }
+    }
+    cells * LEAF_BYTES
+}
+
+/// Checks up front that the first frame to insert (the first of the first `n` with depth) fits
+/// the octree pool at the chosen resolution ([`frame_pool_bytes_at_least`]); the message gives
+/// the smallest `--resolution` and `--pool-mib` that would do.
+fn check_pool(dataset: &Dataset, options: &MapOptions, n: usize) -> Result<()> {
+    let Some(i) = (0..n).find(|&i| dataset.frames[i].depth.is_some()) else {
+        return Ok(());
+    };
+    let frame = dataset.load_frame(i, true)?;
+    let Some(depth) = &frame.depth else {
+        return Ok(());
+    };
+    let cam = &dataset.camera;
+    let range = f64::from(options.octree.max_range_m);
+    let need = |r: f64| frame_pool_bytes_at_least(cam, depth, r, range, options.pixel_step);
+    let r = f64::from(options.octree.resolution_m);
+    let pool = options.pool_bytes as f64;
+    let bytes = need(r);
+    if bytes <= pool {
+        return Ok(());
+    }
+    // The estimate falls as the cells grow: bisect for the smallest side that fits.
+    let (mut lo, mut hi) = (r, f64::from(RESOLUTION_RANGE_M.1));
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if need(mid) <= pool {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    let mib = |b: f64| (b / f64::from(1u32 << 20)).ceil();
+    Err(Error::data(format!(
+        "--resolution {r} m: frame {i} alone needs at least {} MiB of octree nodes at this \
+         cell side, more than --pool-mib {}; give --resolution from {:.4} to {} m, or \
+         --pool-mib of at least {} (or a larger --pixel-step)",
+        mib(bytes),
+        options.pool_bytes >> 20,
+        hi * 1.0001,
+        RESOLUTION_RANGE_M.1,
+        mib(bytes)
+    )))
+}
+
+/// Checks the counts of `options` (`--frames`, `--frame-step`, `--pixel-step`,
+/// `--keyframe-every` at least 1) and the octree's resolution and range ([`check_resolution`]).
+pub fn check_options(options: &MapOptions) -> Result<()> {
+    let counts = [
+        ("--frames", options.max_frames.unwrap_or(1)),
+        ("--frame-step", options.frame_step),
+        ("--pixel-step", options.pixel_step),
+        ("--keyframe-every", options.keyframe_every),
+    ];
+    for (flag, n) in counts {
+        if n == 0 {
+            return Err(Error::data(format!(
+                "{flag} 0: expected an integer of at least 1"
+            )));
+        }
+    }
+    check_resolution(&options.octree)
+}
+
+/// Builds the map of `dataset` and writes `bt` (and `cloud`, when given), both or neither.
+///
+/// Before any work, the options are checked ([`check_options`]), the output paths too
+/// ([`crate::output::prepare_file`], which creates their folders), the dataset must have depth,
+/// and the first frame must fit the pool ([`frame_pool_bytes_at_least`]). A map into which no
+/// point could be inserted is an error, not an empty file.
 pub fn run_map(
     dataset: &Dataset,
     options: &MapOptions,
@@ -165,7 +309,17 @@ pub fn run_map(
 ) -> Result<MapSummary> {
     let cam = &dataset.camera;
     let (w, h) = (cam.width as usize, cam.height as usize);
+    check_options(options)?;
+    crate::output::prepare_file(bt, "--out")?;
+    if let Some(c) = cloud {
+        crate::output::prepare_file(c, "--cloud")?;
+    }
+    crate::run::require_depth(
+        dataset,
+        "slam map needs a depth image per frame, so this folder cannot be mapped",
+    )?;
     let n = options.max_frames.unwrap_or(usize::MAX).min(dataset.len());
+    check_pool(dataset, options, n)?;
     // Before the tracking, so that a pool too large fails at once.
     let mut pool = zeroed_buffer(options.pool_bytes, "the octree pool (--pool-mib)")?;
     let mut warnings = Vec::new();
@@ -265,21 +419,45 @@ pub fn run_map(
             options.pool_bytes >> 20
         ));
     }
+    if points == 0 {
+        let why = if refused > 0 {
+            format!(
+                "the octree pool (--pool-mib {}) filled on every frame ({refused} cell updates \
+                 refused); raise --pool-mib or --resolution",
+                options.pool_bytes >> 20
+            )
+        } else if frames_inserted == 0 {
+            format!("none of the {n} frames had both a pose and a depth image")
+        } else {
+            format!(
+                "the {frames_inserted} inserted frames had no depth within --max-range {} m",
+                options.octree.max_range_m
+            )
+        };
+        return Err(Error::data(format!(
+            "{}: nothing was mapped: {why}; no file written",
+            dataset.root.display()
+        )));
+    }
     let stats = tree.stats();
     tree.to_max_likelihood();
     let stats_ml = tree.stats();
-    let bt_bytes = write_bt(&tree, bt)?;
-    let mut outputs = vec![bt.to_path_buf()];
     let cloud_raw_points = raw_cloud.len();
     let filtered = voxel_filter(&raw_cloud, options.cloud_voxel_m);
     drop(raw_cloud);
+    let mut staged = Staged::new();
+    let bt_file = bt_bytes(&tree);
+    staged.write(bt, &bt_file)?;
     let ply_bytes = match cloud {
         Some(p) => {
-            outputs.push(p.to_path_buf());
-            Some(write_ply(p, &filtered)?)
+            let bytes = ply_bytes(&filtered);
+            staged.write(p, &bytes)?;
+            Some(bytes.len())
         }
         None => None,
     };
+    let bt_bytes = bt_file.len();
+    let outputs = staged.commit()?;
     Ok(MapSummary {
         pose_source,
         frames: n,

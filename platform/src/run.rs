@@ -10,6 +10,9 @@
 //! - `keyframes.txt`: the keyframes, same format;
 //! - `stats.csv`: per frame, the state, the counts after each stage and the time of each stage.
 //!
+//! The three files are written together or not at all ([`write_outputs`]), and the folder is
+//! checked before the first frame ([`prepare_outputs`]).
+//!
 //! The tracker's world is its first camera. When the dataset has ground truth, the estimate is
 //! evaluated against it (ATE after SE(3) alignment, RPE over 1 frame) as `slam eval` does.
 //! Lens distortion is not modelled by the tracker yet: datasets with distortion are run as if
@@ -28,6 +31,7 @@ use slam_core::{
 use crate::dataset::{Dataset, Layout};
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, EvalOptions, EvalReport};
+use crate::output::Staged;
 use crate::pose::isometry_from_pose;
 use crate::trajectory::{StampedPose, Trajectory};
 
@@ -109,6 +113,16 @@ impl RunSummary {
 /// folder (KITTI, a TUM folder without `depth.txt` or whose `depth.txt` matches no image)
 /// cannot be tracked.
 fn untrackable(dataset: &Dataset) -> Result<()> {
+    require_depth(
+        dataset,
+        "the tracker is RGB-D only and needs a depth image per frame, so this folder cannot be \
+         tracked",
+    )
+}
+
+/// An error saying why no frame of `dataset` has a depth image, followed by `consequence`;
+/// `Ok` when one has.
+pub(crate) fn require_depth(dataset: &Dataset, consequence: &str) -> Result<()> {
     if dataset.frames.iter().any(|f| f.depth.is_some()) {
         return Ok(());
     }
@@ -138,10 +152,7 @@ fn untrackable(dataset: &Dataset) -> Result<()> {
             root.display()
         ),
     };
-    Err(Error::data(format!(
-        "{why}; the tracker is RGB-D only and needs a depth image per frame, so this folder \
-         cannot be tracked"
-    )))
+    Err(Error::data(format!("{why}; {consequence}")))
 }
 
 /// Runs the tracker over `dataset` (at most `max_frames` frames), calling `progress` after
@@ -273,13 +284,23 @@ pub fn run_dataset(
     })
 }
 
-/// Writes `trajectory.txt`, `keyframes.txt` and `stats.csv` into `out`.
+/// The files a run writes into its output folder.
+pub const RUN_FILES: [&str; 3] = ["trajectory.txt", "keyframes.txt", "stats.csv"];
+
+/// Checks the output folder of a run before the run ([`crate::output::prepare_dir`]): creates
+/// it, checks that it takes files and that none of [`RUN_FILES`] is a folder.
+pub fn prepare_outputs(out: &Path) -> Result<()> {
+    crate::output::prepare_dir(out, "--out", &RUN_FILES)
+}
+
+/// Writes `trajectory.txt`, `keyframes.txt` and `stats.csv` into `out`, all three or none:
+/// they are written to temporary names and renamed together ([`crate::output::Staged`]).
 pub fn write_outputs(summary: &RunSummary, out: &Path) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let traj = out.join("trajectory.txt");
-    summary.trajectory.write_tum(&traj)?;
-    let kf = out.join("keyframes.txt");
-    summary.keyframes.write_tum(&kf)?;
+    prepare_outputs(out)?;
+    let [traj, kf, stats] = RUN_FILES.map(|name| out.join(name));
+    let mut staged = Staged::new();
+    staged.write(&traj, summary.trajectory.to_tum_string().as_bytes())?;
+    staged.write(&kf, summary.keyframes.to_tum_string().as_bytes())?;
     let mut csv = String::from(
         "frame,stamp,state,keyframe,detected,to_track,tracked,after_orientation,after_homography,pnp_inliers,pyramid_ms,flow_ms,cull_ms,pnp_ms,keyframe_ms,total_ms\n",
     );
@@ -307,7 +328,6 @@ pub fn write_outputs(summary: &RunSummary, out: &Path) -> Result<Vec<PathBuf>> {
             f.seconds * 1e3
         );
     }
-    let stats = out.join("stats.csv");
-    std::fs::write(&stats, csv).map_err(|e| Error::io(&stats, e))?;
-    Ok(vec![traj, kf, stats])
+    staged.write(&stats, csv.as_bytes())?;
+    staged.commit()
 }

@@ -155,9 +155,10 @@ impl Trajectory {
         s
     }
 
-    /// Writes the trajectory as a TUM file (see [`Trajectory::to_tum_string`]).
+    /// Writes the trajectory as a TUM file (see [`Trajectory::to_tum_string`]), whole or not
+    /// at all ([`crate::output::write_file`]).
     pub fn write_tum(&self, path: &Path) -> Result<()> {
-        std::fs::write(path, self.to_tum_string()).map_err(|e| Error::io(path, e))
+        crate::output::write_file(path, self.to_tum_string().as_bytes())
     }
 }
 

@@ -109,8 +109,9 @@ fn constant_relative_error_is_the_rpe() {
         let d = iso([0.02, -0.04, 0.01], [0.003, 0.0, -0.004]);
         let est = with_constant_relative_error(gt, d);
         let r = rpe(gt, &est, &RpeOptions::default()).unwrap();
-        // evaluate_rpe.py drops the pairs whose second pose is the last one.
-        assert_eq!(r.pairs.len(), gt.len() - 2, "{name}");
+        // Every pair (i, i + 1), the one ending at the last pose included (the paper and evo;
+        // evaluate_rpe.py drops that one, see the tum-script convention below).
+        assert_eq!(r.pairs.len(), gt.len() - 1, "{name}");
         let angle: f64 = Vector3::new(0.02f64, -0.04, 0.01).norm();
         assert!(
             (r.trans.rmse - 0.005).abs() < 1e-9,
@@ -132,6 +133,7 @@ fn constant_relative_error_is_the_rpe() {
             },
         )
         .unwrap();
+        assert_eq!(literal.pairs.len(), gt.len() - 2, "{name}");
         assert!((literal.rot.rmse - angle).abs() < 1e-9, "{name}");
         assert!(
             (literal.trans.rmse - 0.005).abs() > 1e-7,

@@ -134,12 +134,16 @@ fn ape_and_rpe_agree_with_evo() {
         );
         compare(&format!("{name} ATE Sim(3)"), &ours.stats, &evo);
 
-        // evo's --all_pairs keeps the pair ending on the last pose, evaluate_rpe.py does not:
-        // give evo the estimate without its last pose so that both compare the same pairs.
+        // The default convention is evo's --all_pairs: every (i, i + delta), the pair ending
+        // on the last pose included, with a 5 cm jump of that pose that both must see.
+        let mut jumped = est.clone();
+        if let Some(last) = jumped.poses.last_mut() {
+            last.pose.translation.vector.x += 0.05;
+        }
+        let (jump_path, est) = write(&dir, "jump.txt", &jumped);
+        let t = jump_path.to_str().unwrap();
         let ours = rpe(&gt, &est, &RpeOptions::default()).unwrap();
-        let trimmed = Trajectory::from_poses(est.poses[..est.len() - 1].to_vec());
-        let (trim_path, _) = write(&dir, "trim.txt", &trimmed);
-        let t = trim_path.to_str().unwrap();
+        assert!(ours.trans.max > 0.04, "{name}: {}", ours.trans.max);
         let args = [
             "tum",
             g,

@@ -165,12 +165,18 @@ pub const OCTREE_DEPTH: u8 = 16;
 /// DDA's cross-multiplied distances inside 64 bits; longer rays are cut to this length.
 pub const MAX_RAY_CELLS: u32 = 1 << 14;
 
+/// Smallest octree cell side, metres ([`OctreeConfig::resolution_m`]).
+pub const MIN_OCTREE_RESOLUTION_M: f32 = 0.001;
+/// Largest octree cell side, metres ([`OctreeConfig::resolution_m`]).
+pub const MAX_OCTREE_RESOLUTION_M: f32 = 10.0;
+
 /// Occupancy octree parameters, OctoMap's defaults. Probabilities are turned into log-odds
 /// `ln(p / (1 - p))` stored in [`fixed::types::I4F12`] (range [-8, 8), step 1/4096).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct OctreeConfig {
-    /// Side of the smallest cell, metres. Default 0.05; allowed `[0.001, 10]`.
+    /// Side of the smallest cell, metres. Default 0.05; allowed
+    /// [`MIN_OCTREE_RESOLUTION_M`] to [`MAX_OCTREE_RESOLUTION_M`] (`[0.001, 10]`).
     pub resolution_m: f32,
     /// Probability a hit (the end cell of a ray) stands for. Default 0.7 (log-odds 0.847);
     /// allowed `(0.5, 1)`.

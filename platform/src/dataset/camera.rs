@@ -248,9 +248,9 @@ impl Camera {
         s
     }
 
-    /// Writes the camera file.
+    /// Writes the camera file, whole or not at all ([`crate::output::write_file`]).
     pub fn write(&self, path: &Path) -> Result<()> {
-        std::fs::write(path, self.to_file_string()).map_err(|e| Error::io(path, e))
+        crate::output::write_file(path, self.to_file_string().as_bytes())
     }
 }
 

@@ -1,19 +1,30 @@
-//! Relative pose error over a fixed delta, with the pair selection of TUM's `evaluate_rpe.py`
-//! (`--fixed_delta`).
+//! Relative pose error over a fixed delta, in two conventions.
 //!
-//! For each estimate pose i, j is the pose closest to `index[i] + delta` (index = frame number
-//! or stamp), found with the script's own binary search; as in the script, pairs whose j is the
-//! last pose are dropped. Each estimate stamp is matched to the closest ground-truth stamp (after
-//! `offset`), and a pair is skipped when either match is further than twice the median
-//! ground-truth interval. With Q the ground truth and P the estimate, the error is
+//! The delta is a whole number of poses of the estimate ([`DeltaUnit::Frames`], at least 1 and
+//! less than the estimate's length) or a time in seconds ([`DeltaUnit::Seconds`], positive and
+//! at most the estimate's duration); anything else is an error, as is a result without a pair.
+//! A pose is never paired with itself: pairs whose second estimate pose, or second matched
+//! ground-truth pose, is not after the first are skipped.
 //!
-//! `E = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j)` ([`RpeConvention::Paper`], the TUM paper and evo),
+//! Each estimate stamp is matched to the closest ground-truth stamp (after `offset`), and a pair
+//! is skipped when either match is further than twice the median ground-truth interval. With Q
+//! the ground truth and P the estimate, i and j the two poses of a pair:
 //!
-//! the translational error is `|trans(E)|` and the rotational error the angle of `rot(E)`.
-//! [`RpeConvention::TumScript`] reproduces the script's literal product instead,
-//! `E = (P_j^-1 P_i)^-1 (Q_j^-1 Q_i)`: it has the same rotation angle, and a translation that
-//! differs from the paper's whenever the relative rotations differ. The script subsamples to
-//! 10000 random pairs; here every pair is used.
+//! - [`RpeConvention::Paper`] (the default) is the TUM paper's definition as evo computes it
+//!   (`evo_rpe tum GT EST --delta N --delta_unit f --all_pairs`): the pairs are every
+//!   `(i, i + N)` with `i + N` a pose of the estimate, the last one included, and the error is
+//!   `E = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j)`. In seconds, j is the pose closest in time to
+//!   `t_i + delta`, and the pair is kept when that pose is within one median estimate interval
+//!   of it (so no pair near the end, or across a gap, is shorter or longer than asked).
+//! - [`RpeConvention::TumScript`] is TUM's `evaluate_rpe.py --fixed_delta` step for step: j is
+//!   the pose closest to `index[i] + delta` (index = frame number or stamp) by the script's own
+//!   binary search, every pair whose j is the last pose is dropped (so an error in the last
+//!   pose never shows, and a two-pose estimate has no pair), and the error is the script's
+//!   literal product `E = (P_j^-1 P_i)^-1 (Q_j^-1 Q_i)`: the same rotation angle as the
+//!   paper's, and a translation that differs whenever the relative rotations differ. The script
+//!   subsamples to 10000 random pairs; here every pair is used.
+//!
+//! The translational error is `|trans(E)|` and the rotational error the angle of `rot(E)`.
 
 use nalgebra::Isometry3;
 
@@ -30,12 +41,15 @@ pub enum DeltaUnit {
     Seconds,
 }
 
-/// How the relative error is multiplied out (see the module documentation).
+/// Which pairs are compared and how the relative error is multiplied out (see the module
+/// documentation).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RpeConvention {
-    /// `E = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j)`, as in the TUM paper and evo.
+    /// Every pair `(i, i + delta)`, the last pose included, and
+    /// `E = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j)`: the TUM paper's definition, as evo's `--all_pairs`.
     Paper,
-    /// The literal product of `evaluate_rpe.py`, `(P_j^-1 P_i)^-1 (Q_j^-1 Q_i)`.
+    /// `evaluate_rpe.py` step for step: pairs ending at the last pose dropped, and its literal
+    /// product `(P_j^-1 P_i)^-1 (Q_j^-1 Q_i)`.
     TumScript,
 }
 
@@ -121,6 +135,87 @@ fn angle(t: &Isometry3<f64>) -> f64 {
     2.0 * q.imag().norm().atan2(q.w.abs())
 }
 
+/// The unit of a delta, as `--delta-unit` spells it.
+fn unit_name(unit: DeltaUnit) -> &'static str {
+    match unit {
+        DeltaUnit::Frames => "frames",
+        DeltaUnit::Seconds => "seconds",
+    }
+}
+
+/// A delta in frames must be a whole number from 1 to one less than the estimate's poses; in
+/// seconds, positive and at most the estimate's duration.
+fn check_delta(options: &RpeOptions, stamps: &[f64]) -> Result<()> {
+    let d = options.delta;
+    let n = stamps.len();
+    match options.unit {
+        DeltaUnit::Frames => {
+            if !(d.is_finite() && d >= 1.0 && d.fract() == 0.0) {
+                return Err(Error::data(format!(
+                    "RPE --delta {d} frames: expected a whole number of frames of at least 1 \
+                     (or --delta-unit seconds)"
+                )));
+            }
+            if d >= n as f64 {
+                return Err(Error::data(format!(
+                    "RPE --delta {d} frames is longer than the estimate: it has {n} poses, so \
+                     the delta is at most {} frames",
+                    n - 1
+                )));
+            }
+        }
+        DeltaUnit::Seconds => {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(Error::data(format!(
+                    "RPE --delta {d} seconds: expected a positive number of seconds"
+                )));
+            }
+            let duration = stamps[n - 1] - stamps[0];
+            if d > duration {
+                return Err(Error::data(format!(
+                    "RPE --delta {d} seconds is longer than the estimate: its {n} poses span \
+                     {duration:.3} s"
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The candidate pairs `(i, j)` of estimate poses (see the module documentation); `j` may not
+/// be after `i`, which the caller skips.
+fn pair_indices(options: &RpeOptions, stamps: &[f64]) -> Vec<(usize, usize)> {
+    let n = stamps.len();
+    match (options.convention, options.unit) {
+        (RpeConvention::Paper, DeltaUnit::Frames) => {
+            // check_delta made it a whole number below n.
+            let d = options.delta as usize;
+            (0..n.saturating_sub(d)).map(|i| (i, i + d)).collect()
+        }
+        (RpeConvention::Paper, DeltaUnit::Seconds) => {
+            let intervals: Vec<f64> = stamps.windows(2).map(|w| w[1] - w[0]).collect();
+            let tolerance = median(&intervals).unwrap_or(0.0);
+            (0..n)
+                .filter_map(|i| {
+                    let target = stamps[i] + options.delta;
+                    let j = find_closest_index(stamps, target);
+                    ((stamps[j] - target).abs() <= tolerance).then_some((i, j))
+                })
+                .collect()
+        }
+        (RpeConvention::TumScript, unit) => {
+            let index: Vec<f64> = match unit {
+                DeltaUnit::Frames => (0..n).map(|i| i as f64).collect(),
+                DeltaUnit::Seconds => stamps.to_vec(),
+            };
+            (0..n)
+                .map(|i| (i, find_closest_index(&index, index[i] + options.delta)))
+                .filter(|&(_, j)| j != n - 1)
+                .collect()
+        }
+    }
+}
+
 fn scaled(mut t: Isometry3<f64>, s: f64) -> Isometry3<f64> {
     t.translation.vector *= s;
     t
@@ -135,15 +230,11 @@ pub fn rpe(gt: &Trajectory, est: &Trajectory, options: &RpeOptions) -> Result<Rp
             est.len()
         )));
     }
-    if !(options.delta.is_finite() && options.delta > 0.0) {
-        return Err(Error::data(format!(
-            "RPE delta must be positive, not {}",
-            options.delta
-        )));
-    }
     let stamps_gt = gt.stamps();
     let stamps_est = est.stamps();
     let off = options.offset;
+    let n = est.len();
+    check_delta(options, &stamps_est)?;
 
     let mut returned: Vec<usize> = stamps_est
         .iter()
@@ -160,24 +251,20 @@ pub fn rpe(gt: &Trajectory, est: &Trajectory, options: &RpeOptions) -> Result<Rp
         ));
     }
 
-    let n = est.len();
-    let index: Vec<f64> = match options.unit {
-        DeltaUnit::Frames => (0..n).map(|i| i as f64).collect(),
-        DeltaUnit::Seconds => stamps_est.clone(),
-    };
     let gt_intervals: Vec<f64> = stamps_gt.windows(2).map(|w| w[1] - w[0]).collect();
     let max_dt = 2.0 * median(&gt_intervals).unwrap_or(0.0);
 
     let mut pairs = Vec::new();
-    for i in 0..n {
-        let j = find_closest_index(&index, index[i] + options.delta);
-        if j == n - 1 {
+    for (i, j) in pair_indices(options, &stamps_est) {
+        // Never a pose with itself (a delta shorter than the poses' spacing).
+        if j <= i {
             continue;
         }
         let (e0, e1) = (stamps_est[i], stamps_est[j]);
         let g0 = find_closest_index(&stamps_gt, e0 + off);
         let g1 = find_closest_index(&stamps_gt, e1 + off);
-        if (stamps_gt[g0] - (e0 + off)).abs() > max_dt
+        if g1 <= g0
+            || (stamps_gt[g0] - (e0 + off)).abs() > max_dt
             || (stamps_gt[g1] - (e1 + off)).abs() > max_dt
         {
             continue;
@@ -199,12 +286,19 @@ pub fn rpe(gt: &Trajectory, est: &Trajectory, options: &RpeOptions) -> Result<Rp
             rot: angle(&e),
         });
     }
-    if pairs.len() < 2 {
+    if pairs.is_empty() {
+        let hint = match options.convention {
+            RpeConvention::TumScript => {
+                "; the tum-script convention drops every pair that ends at the last pose"
+            }
+            RpeConvention::Paper => "",
+        };
         return Err(Error::data(format!(
-            "only {} pose pairs to compare for RPE (delta {} {:?}): need at least 2",
-            pairs.len(),
+            "no pose pair to compare for RPE (--delta {} {}, estimate of {n} poses, ground truth \
+             of {}){hint}",
             options.delta,
-            options.unit
+            unit_name(options.unit),
+            gt.len()
         )));
     }
     let trans: Vec<f64> = pairs.iter().map(|p| p.trans).collect();
@@ -219,6 +313,122 @@ pub fn rpe(gt: &Trajectory, est: &Trajectory, options: &RpeOptions) -> Result<Rp
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::eval::{evaluate, EvalOptions};
+    use crate::trajectory::StampedPose;
+    use nalgebra::{Translation3, UnitQuaternion};
+
+    /// `n` poses at 30 Hz along a gentle curve; `last_jump` metres added to the last pose's x.
+    fn path(n: usize, last_jump: f64) -> Trajectory {
+        Trajectory::from_poses(
+            (0..n)
+                .map(|i| {
+                    let t = i as f64 / 30.0;
+                    let x = 0.1 * t + if i + 1 == n { last_jump } else { 0.0 };
+                    StampedPose {
+                        stamp: 100.0 + t,
+                        pose: Isometry3::from_parts(
+                            Translation3::new(x, 0.05 * t * t, 0.02 * t),
+                            UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3 * t),
+                        ),
+                    }
+                })
+                .collect(),
+        )
+    }
+
+    fn options(delta: f64, unit: DeltaUnit) -> RpeOptions {
+        RpeOptions {
+            delta,
+            unit,
+            ..RpeOptions::default()
+        }
+    }
+
+    #[test]
+    fn a_jump_of_the_last_pose_shows_except_in_the_script_convention() {
+        let gt = path(20, 0.0);
+        let est = path(20, 0.05);
+        let r = rpe(&gt, &est, &RpeOptions::default()).unwrap();
+        assert_eq!(r.pairs.len(), 19);
+        assert!((r.trans.max - 0.05).abs() < 1e-9, "{}", r.trans.max);
+        assert_eq!(r.pairs.last().unwrap().est_stamps.1, est.poses[19].stamp);
+        let script = RpeOptions {
+            convention: RpeConvention::TumScript,
+            ..RpeOptions::default()
+        };
+        let s = rpe(&gt, &est, &script).unwrap();
+        assert_eq!(s.pairs.len(), 18);
+        assert!(s.trans.max < 1e-9, "{}", s.trans.max);
+    }
+
+    #[test]
+    fn a_two_pose_estimate_has_one_pair_and_an_ate() {
+        let gt = path(20, 0.0);
+        let est = Trajectory::from_poses(gt.poses[5..7].to_vec());
+        let r = rpe(&gt, &est, &RpeOptions::default()).unwrap();
+        assert_eq!(r.pairs.len(), 1);
+        let report = evaluate(&gt, &est, &EvalOptions::default()).unwrap();
+        assert_eq!(report.ate.stats.count, 2);
+        assert!(report.ate.stats.rmse < 1e-9);
+        let script = RpeOptions {
+            convention: RpeConvention::TumScript,
+            ..RpeOptions::default()
+        };
+        let e = rpe(&gt, &est, &script).unwrap_err().to_string();
+        assert!(
+            e.contains("drops every pair that ends at the last pose"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn fractional_and_too_long_deltas_are_errors_naming_the_length() {
+        let t = path(20, 0.0);
+        for d in [0.5, 1.5, 0.0, -1.0, f64::NAN] {
+            let e = rpe(&t, &t, &options(d, DeltaUnit::Frames))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("expected a whole number of frames"), "{d}: {e}");
+        }
+        let e = rpe(&t, &t, &options(20.0, DeltaUnit::Frames))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("it has 20 poses, so the delta is at most 19"),
+            "{e}"
+        );
+        let e = rpe(&t, &t, &options(5e14, DeltaUnit::Seconds))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("its 20 poses span 0.633 s"), "{e}");
+        assert!(rpe(&t, &t, &options(19.0, DeltaUnit::Frames)).is_ok());
+    }
+
+    #[test]
+    fn no_pose_is_paired_with_itself() {
+        let gt = path(20, 0.0);
+        let est = path(20, 0.05);
+        // A delta far below the 1/30 s spacing: the closest pose is the pose itself.
+        for convention in [RpeConvention::Paper, RpeConvention::TumScript] {
+            let o = RpeOptions {
+                convention,
+                ..options(0.001, DeltaUnit::Seconds)
+            };
+            let e = rpe(&gt, &est, &o).unwrap_err().to_string();
+            assert!(e.contains("no pose pair"), "{e}");
+        }
+        // A whole second less a little: every pair spans about the delta, the last pose
+        // included.
+        let r = rpe(&gt, &est, &options(0.6, DeltaUnit::Seconds)).unwrap();
+        for p in &r.pairs {
+            assert!(p.est_stamps.1 > p.est_stamps.0);
+            assert!(((p.est_stamps.1 - p.est_stamps.0) - 0.6).abs() < 1.0 / 30.0);
+        }
+        assert!(r
+            .pairs
+            .iter()
+            .any(|p| p.est_stamps.1 == est.poses[19].stamp));
+    }
 
     #[test]
     fn closest_index_matches_the_script() {

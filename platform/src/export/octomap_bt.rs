@@ -52,10 +52,11 @@ pub fn bt_bytes(tree: &Octree<'_>) -> Vec<u8> {
     sink.0
 }
 
-/// Writes `tree` to `path` as a `.bt` file; returns the bytes written.
+/// Writes `tree` to `path` as a `.bt` file, whole or not at all
+/// ([`crate::output::write_file`]); returns the bytes written.
 pub fn write_bt(tree: &Octree<'_>, path: &Path) -> Result<usize> {
     let bytes = bt_bytes(tree);
-    std::fs::write(path, &bytes).map_err(|e| Error::io(path, e))?;
+    crate::output::write_file(path, &bytes)?;
     Ok(bytes.len())
 }
 

@@ -186,7 +186,7 @@ pub fn write_svg(
     ate: &AteResult,
 ) -> Result<PlotView> {
     let (svg, view) = plot_svg(gt, est, ate)?;
-    std::fs::write(path, svg).map_err(|e| Error::io(path, e))?;
+    crate::output::write_file(path, svg.as_bytes())?;
     Ok(view)
 }
 

@@ -2,7 +2,6 @@
 //! `uchar`, 15 bytes a point after a short text header (what MeshLab, CloudCompare and PCL
 //! read).
 
-use std::io::Write;
 use std::path::Path;
 
 use crate::error::{Error, Result};
@@ -39,11 +38,11 @@ pub fn ply_bytes(points: &[CloudPoint]) -> Vec<u8> {
     out
 }
 
-/// Writes `points` to `path`; returns the bytes written.
+/// Writes `points` to `path`, whole or not at all ([`crate::output::write_file`]); returns the
+/// bytes written.
 pub fn write_ply(path: &Path, points: &[CloudPoint]) -> Result<usize> {
     let bytes = ply_bytes(points);
-    let mut f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
-    f.write_all(&bytes).map_err(|e| Error::io(path, e))?;
+    crate::output::write_file(path, &bytes)?;
     Ok(bytes.len())
 }
 

@@ -4,7 +4,8 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
-/// Encodes an image as PNG with fast compression into `path`.
+/// Encodes an image as PNG with fast compression into `path`, written whole or not at all
+/// ([`crate::output::write_file`]).
 pub fn write_png(
     path: &Path,
     width: usize,
@@ -15,7 +16,7 @@ pub fn write_png(
 ) -> Result<()> {
     let bytes = encode_png(width, height, color, depth16, data, png::Compression::Fast)
         .map_err(|e| Error::invalid(path, format!("PNG encoding failed: {e}")))?;
-    std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
+    crate::output::write_file(path, &bytes)
 }
 
 /// Encodes an image as PNG bytes (`data` holds 16-bit samples big-endian when `depth16`).

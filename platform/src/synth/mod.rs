@@ -19,5 +19,9 @@ pub mod texture;
 pub mod trajectory;
 pub mod writer;
 
+/// Largest image side `slam synth` renders, pixels: the tracker's
+/// [`slam_core::config::MAX_IMAGE_DIM`], so that every sequence it writes can be run.
+pub const MAX_SIDE: u32 = slam_core::config::MAX_IMAGE_DIM as u32;
+
 pub use synthesizer::{intrinsics, FrameImages, Scratch, Synthesizer};
 pub use writer::{write_sequence, SynthOptions, SynthSummary};

@@ -94,9 +94,11 @@ impl Synthesizer {
     ) -> Result<Self> {
         let c = &scene.file.camera;
         let (w, h) = (width.unwrap_or(c.width), height.unwrap_or(c.height));
-        if w == 0 || h == 0 || w > 8192 || h > 8192 {
+        let max = crate::synth::MAX_SIDE;
+        if w == 0 || h == 0 || w > max || h > max {
             return Err(crate::Error::data(format!(
-                "image size {w}x{h}: expected 1..8192 pixels a side"
+                "image size {w}x{h} (--width, --height or the scene's [camera]): expected 1 to \
+                 {max} pixels a side, the largest image slam run tracks"
             )));
         }
         let (camera, aspect) = intrinsics(w, h, c.focal_mm, c.film_mm, scene.file.depth.factor);

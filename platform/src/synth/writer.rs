@@ -12,6 +12,13 @@
 //!
 //! Frames are rendered and encoded by a few threads, each taking the next frame number; the
 //! files do not depend on how many threads there are.
+//!
+//! The output folder must be empty (or missing): a new sequence is not mixed with the images of
+//! an older one. With [`SynthOptions::force`], the files `slam synth` writes ([`SEQUENCE_FILES`]
+//! and the `.png` files of [`IMAGE_FOLDERS`]) are deleted first, and nothing else. Every file is
+//! written whole or not at all ([`crate::output`]); the lists, ground truth, camera and scene
+//! files are renamed into place together once every frame is written, and a run that fails
+//! removes the images it wrote, so a failed run leaves no sequence behind.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -21,6 +28,7 @@ use std::sync::{mpsc, Mutex};
 use crate::dataset::camera::CAMERA_FILE_NAME;
 use crate::error::{Error, Result, Warning};
 use crate::image::write_png;
+use crate::output::Staged;
 use crate::synth::preview::{contact_sheet, preview_frames, Tile};
 use crate::synth::synthesizer::{FrameImages, Scratch, Synthesizer};
 use crate::trajectory::{StampedPose, Trajectory};
@@ -36,6 +44,81 @@ pub struct SynthOptions {
     pub threads: usize,
     /// Where to write the contact sheet, if anywhere.
     pub preview: Option<PathBuf>,
+    /// Write into a folder that is not empty, after deleting the files an earlier `slam synth`
+    /// wrote there (`--force`).
+    pub force: bool,
+}
+
+/// The files `slam synth` writes at the top of its folder.
+pub const SEQUENCE_FILES: [&str; 6] = [
+    "rgb.txt",
+    "depth.txt",
+    "mask.txt",
+    "groundtruth.txt",
+    CAMERA_FILE_NAME,
+    "scene.toml",
+];
+
+/// The folders of `slam synth`'s images.
+pub const IMAGE_FOLDERS: [&str; 3] = ["rgb", "depth", "mask"];
+
+/// Deletes what `slam synth` writes in `dir`: [`SEQUENCE_FILES`], the `.png` files of
+/// [`IMAGE_FOLDERS`], and those folders when that empties them.
+fn clear_sequence(dir: &Path) -> Result<()> {
+    for name in SEQUENCE_FILES {
+        let p = dir.join(name);
+        if p.is_file() {
+            std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+        }
+    }
+    for sub in IMAGE_FOLDERS {
+        let d = dir.join(sub);
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.extension().is_some_and(|x| x == "png") && p.is_file() {
+                std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+            }
+        }
+        // Kept when something else is in it.
+        let _ = std::fs::remove_dir(&d);
+    }
+    Ok(())
+}
+
+/// Checks the output folder before any rendering: creates it, refuses one that is not empty
+/// unless `force` (which clears the earlier sequence, [`clear_sequence`]).
+fn prepare_folder(dir: &Path, force: bool) -> Result<()> {
+    crate::output::prepare_dir(dir, "--out", &SEQUENCE_FILES)?;
+    let mut entries: Vec<String> = std::fs::read_dir(dir)
+        .map_err(|e| Error::io(dir, e))?
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    if entries.is_empty() {
+        return Ok(());
+    }
+    if force {
+        return clear_sequence(dir);
+    }
+    entries.sort();
+    let shown: Vec<&str> = entries.iter().take(3).map(String::as_str).collect();
+    Err(Error::invalid(
+        dir,
+        format!(
+            "--out: the folder is not empty ({} entries: {}{}); give a new or empty folder, or \
+             --force to delete the images and lists an earlier slam synth wrote there",
+            entries.len(),
+            shown.join(", "),
+            if entries.len() > shown.len() {
+                ", ..."
+            } else {
+                ""
+            }
+        ),
+    ))
 }
 
 /// What was written.
@@ -110,6 +193,9 @@ fn list(what: &str, synth: &Synthesizer, frames: usize, folder: &str) -> String 
 
 /// Renders `options.frames` frames of `synth` into `options.out`; `progress` is called with the
 /// number of frames done after each frame (from the calling thread).
+///
+/// The folder is created when missing and must be empty unless `options.force`; a failure
+/// leaves none of the sequence's files (see the module documentation).
 pub fn write_sequence(
     synth: &Synthesizer,
     options: &SynthOptions,
@@ -117,9 +203,27 @@ pub fn write_sequence(
 ) -> Result<SynthSummary> {
     let dir = &options.out;
     if options.frames == 0 {
-        return Err(Error::data("--frames must be at least 1"));
+        return Err(Error::data("--frames 0: expected an integer of at least 1"));
     }
-    for sub in ["rgb", "depth", "mask"] {
+    if let Some(p) = &options.preview {
+        crate::output::prepare_file(p, "--preview")?;
+    }
+    prepare_folder(dir, options.force)?;
+    let result = write_files(synth, options, progress);
+    if result.is_err() {
+        // No half sequence: the images this run wrote go too (the folder was empty).
+        let _ = clear_sequence(dir);
+    }
+    result
+}
+
+fn write_files(
+    synth: &Synthesizer,
+    options: &SynthOptions,
+    progress: &mut dyn FnMut(usize),
+) -> Result<SynthSummary> {
+    let dir = &options.out;
+    for sub in IMAGE_FOLDERS {
         let p = dir.join(sub);
         std::fs::create_dir_all(&p).map_err(|e| Error::io(&p, e))?;
     }
@@ -191,10 +295,8 @@ pub fn write_sequence(
     }
     let frames = options.frames;
 
-    let write = |name: &str, text: String| -> Result<()> {
-        let p = dir.join(name);
-        std::fs::write(&p, text).map_err(|e| Error::io(&p, e))
-    };
+    let mut staged = Staged::new();
+    let mut write = |name: &str, text: String| staged.write(&dir.join(name), text.as_bytes());
     write("rgb.txt", list("color images", synth, frames, "rgb"))?;
     write("depth.txt", list("depth maps", synth, frames, "depth"))?;
     write(
@@ -214,8 +316,8 @@ pub fn write_sequence(
             })
             .collect(),
     );
-    gt.write_tum(&dir.join("groundtruth.txt"))?;
-    synth.camera.write(&dir.join(CAMERA_FILE_NAME))?;
+    write("groundtruth.txt", gt.to_tum_string())?;
+    write(CAMERA_FILE_NAME, synth.camera.to_file_string())?;
     let c = &synth.camera;
     write(
         "scene.toml",
@@ -230,6 +332,7 @@ pub fn write_sequence(
         let tiles: Vec<Tile> = t.into_iter().map(|(_, t)| t).collect();
         contact_sheet(&tiles, synth.world.has_dynamic(), p)?;
     }
+    staged.commit()?;
     let seconds = start.elapsed().as_secs_f64();
     let pixels = (frames * c.width as usize * c.height as usize) as f64;
     Ok(SynthSummary {

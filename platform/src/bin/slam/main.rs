@@ -16,6 +16,7 @@ use platform::eval::{
     RpeOptions,
 };
 use platform::export::plot::write_svg;
+use platform::output::prepare_file;
 use platform::trajectory::Trajectory;
 use platform::Result;
 
@@ -66,14 +67,14 @@ struct MapArgs {
     /// Rays longer than this only clear space, metres.
     #[arg(long, value_name = "M", default_value_t = 8.0)]
     max_range: f32,
-    /// Use at most this many frames.
-    #[arg(long, value_name = "N")]
+    /// Use at most this many frames (N >= 1).
+    #[arg(long, value_name = "N", value_parser = at_least_one)]
     frames: Option<usize>,
     /// Insert every K-th frame into the octree (K >= 1).
     #[arg(long, value_name = "K", default_value_t = 1, value_parser = at_least_one)]
     frame_step: usize,
-    /// Insert one pixel in S along each axis.
-    #[arg(long, value_name = "S", default_value_t = 1)]
+    /// Insert one pixel in S along each axis (S >= 1).
+    #[arg(long, value_name = "S", default_value_t = 1, value_parser = at_least_one)]
     pixel_step: usize,
     /// With --gt-poses, the cloud's keyframes are every K-th frame (K >= 1).
     #[arg(long, value_name = "K", default_value_t = 10, value_parser = at_least_one)]
@@ -101,8 +102,8 @@ struct RunArgs {
     json: bool,
 }
 
-/// A count flag that must be at least 1 (`slam run --frames`, `--frame-step`,
-/// `--keyframe-every`).
+/// A count flag that must be at least 1 (`slam run --frames`, `slam map --frames`,
+/// `--frame-step`, `--pixel-step`, `--keyframe-every`).
 fn at_least_one(s: &str) -> std::result::Result<usize, String> {
     match s.parse::<usize>() {
         Ok(0) => Err("expected an integer of at least 1, found 0".to_string()),
@@ -135,9 +136,11 @@ enum UnitArg {
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum ConventionArg {
-    /// E = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j), the TUM paper's and evo's.
+    /// Every pair (i, i + delta), the last pose included, and E = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j):
+    /// the TUM paper's definition, as evo_rpe --all_pairs.
     Paper,
-    /// The literal product of TUM's evaluate_rpe.py.
+    /// TUM's evaluate_rpe.py step for step: pairs ending at the last pose are dropped, and its
+    /// literal product (P_j^-1 P_i)^-1 (Q_j^-1 Q_i).
     TumScript,
 }
 
@@ -150,7 +153,8 @@ struct EvalArgs {
     /// Align in Sim(3) (with scale) instead of SE(3), for monocular estimates.
     #[arg(long)]
     scale: bool,
-    /// RPE delta between the two poses of a pair.
+    /// RPE delta between the two poses of a pair: a whole number of poses of the estimate
+    /// (1 to its length less one), or seconds with --delta-unit seconds (up to its duration).
     #[arg(long, default_value_t = 1.0)]
     delta: f64,
     /// Unit of --delta.
@@ -162,7 +166,7 @@ struct EvalArgs {
     /// Time offset added to the estimate's stamps, seconds.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     offset: f64,
-    /// How the RPE error is multiplied out.
+    /// Which RPE pairs are compared and how the error is multiplied out.
     #[arg(long, value_enum, default_value = "paper")]
     rpe_convention: ConventionArg,
     /// RPD segment lengths along the ground-truth path, metres (repeat or comma-separate);
@@ -196,6 +200,9 @@ struct InfoArgs {
 }
 
 fn eval(args: &EvalArgs) -> Result<()> {
+    if let Some(p) = &args.plot {
+        prepare_file(p, "--plot")?;
+    }
     let (gt, gt_warnings) = Trajectory::read_tum_with_warnings(&args.gt)?;
     let (est, est_warnings) = Trajectory::read_tum_with_warnings(&args.est)?;
     print_warnings(&gt_warnings, 10);
@@ -293,6 +300,8 @@ fn builtin_sequence() -> Result<PathBuf> {
         out: dir.clone(),
         threads: 2,
         preview: None,
+        // The folder is this process's own.
+        force: true,
     };
     write_sequence(&synth, &options, &mut |_| {})?;
     Ok(dir)
@@ -300,6 +309,7 @@ fn builtin_sequence() -> Result<PathBuf> {
 
 fn run(args: &RunArgs) -> Result<()> {
     use std::io::IsTerminal;
+    platform::run::prepare_outputs(&args.out)?;
     let given =
         args.dataset.dir.is_some() || args.dataset.dataset.is_some() || args.dataset.tum.is_some();
     let (dataset, temp) = if given {
@@ -390,9 +400,7 @@ fn run(args: &RunArgs) -> Result<()> {
 }
 
 fn map(args: &MapArgs) -> Result<()> {
-    use platform::mapping::{run_map, MapOptions};
-    let dataset = args.dataset.open()?;
-    print_warnings(&dataset.warnings, 10);
+    use platform::mapping::{check_options, run_map, MapOptions};
     let options = MapOptions {
         octree: slam_core::config::OctreeConfig {
             resolution_m: args.resolution,
@@ -408,6 +416,14 @@ fn map(args: &MapArgs) -> Result<()> {
         pool_bytes: args.pool_mib << 20,
         ..MapOptions::default()
     };
+    // The flags and output paths before the dataset (run_map checks them again).
+    check_options(&options)?;
+    prepare_file(&args.out, "--out")?;
+    if let Some(c) = &args.cloud {
+        prepare_file(c, "--cloud")?;
+    }
+    let dataset = args.dataset.open()?;
+    print_warnings(&dataset.warnings, 10);
     let bar = progress_bar(dataset.len() as u64);
     let s = run_map(
         &dataset,
@@ -424,7 +440,10 @@ fn map(args: &MapArgs) -> Result<()> {
     for w in &s.warnings {
         eprintln!("warning: {w}");
     }
-    let pct = |a: usize, b: usize| 100.0 * (1.0 - a as f64 / b.max(1) as f64);
+    // A reduction against an empty cloud means nothing: none then.
+    let pct = |a: usize, b: usize| (b > 0).then(|| 100.0 * (1.0 - a as f64 / b as f64));
+    let pct_text =
+        |p: Option<f64>| p.map_or("n/a (empty cloud)".to_string(), |p| format!("{p:.2} %"));
     let per_node = s.stats.pool_bytes_used as f64 / s.stats.nodes.max(1) as f64;
     let pps = s.points_inserted as f64 / s.insert_seconds.max(1e-9);
     if args.json {
@@ -472,7 +491,7 @@ fn map(args: &MapArgs) -> Result<()> {
          octree            {} nodes ({} leaves), {} bytes in memory ({per_node:.2} B/node), {} refused updates\n\
          max-likelihood    {} nodes; .bt file {} bytes\n\
          dense cloud       {} keyframes, {} points ({} bytes), voxel-filtered {} points ({} bytes)\n\
-         reduction         octree memory vs raw cloud {:.2} %, .bt vs raw cloud {:.2} %, octree memory vs filtered cloud {:.2} %\n",
+         reduction         octree memory vs raw cloud {}, .bt vs raw cloud {}, octree memory vs filtered cloud {}\n",
         dataset.root.display(),
         s.pose_source,
         s.frames,
@@ -491,9 +510,9 @@ fn map(args: &MapArgs) -> Result<()> {
         s.cloud_raw_bytes(),
         s.cloud_points,
         s.cloud_bytes(),
-        pct(s.stats.pool_bytes_used, s.cloud_raw_bytes()),
-        pct(s.bt_bytes, s.cloud_raw_bytes()),
-        pct(s.stats.pool_bytes_used, s.cloud_bytes()),
+        pct_text(pct(s.stats.pool_bytes_used, s.cloud_raw_bytes())),
+        pct_text(pct(s.bt_bytes, s.cloud_raw_bytes())),
+        pct_text(pct(s.stats.pool_bytes_used, s.cloud_bytes())),
     );
     for f in &s.outputs {
         t += &format!("wrote             {}\n", f.display());

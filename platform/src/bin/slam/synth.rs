@@ -24,9 +24,14 @@ pub struct SynthArgs {
     /// Number of frames (at the scene's rate, 30 Hz in the presets).
     #[arg(long, default_value_t = 300)]
     pub frames: usize,
-    /// Output folder (TUM RGB-D layout; created when missing).
+    /// Output folder (TUM RGB-D layout; created when missing; must be empty unless --force).
     #[arg(long, value_name = "DIR", required_unless_present_any = ["print_scene", "list_presets"])]
     pub out: Option<PathBuf>,
+    /// Write into a folder that is not empty: first delete what an earlier `slam synth` wrote
+    /// there (rgb.txt, depth.txt, mask.txt, groundtruth.txt, camera.txt, scene.toml and the
+    /// .png files of rgb/, depth/ and mask/); other files are kept.
+    #[arg(long)]
+    pub force: bool,
     /// Image width, pixels (default: the scene's).
     #[arg(long)]
     pub width: Option<u32>,
@@ -98,6 +103,7 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         out: out.clone(),
         threads: args.threads.max(1),
         preview: args.preview.clone(),
+        force: args.force,
     };
     print_warnings(&synth.warnings, 10);
     print_warnings(&synth.trajectory_warnings(args.frames), 10);

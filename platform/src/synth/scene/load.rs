@@ -228,10 +228,15 @@ impl Scene {
         }
 
         let c = &self.file.camera;
-        if c.width == 0 || c.height == 0 || c.width > 8192 || c.height > 8192 {
+        let max = crate::synth::MAX_SIDE;
+        if c.width == 0 || c.height == 0 || c.width > max || c.height > max {
             return Err(Error::invalid(
                 &self.source,
-                "[camera] width and height must be 1..8192 pixels",
+                format!(
+                    "[camera] width {} and height {}: expected 1 to {max} pixels a side (the \
+                     largest image slam run tracks)",
+                    c.width, c.height
+                ),
             ));
         }
         let film_ok = c.film_mm.iter().all(|&x| x > 0.0 && x.is_finite());

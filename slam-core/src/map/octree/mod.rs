@@ -25,7 +25,9 @@ pub mod serial;
 pub mod update;
 pub mod walk;
 
-use crate::config::{OctreeConfig, MAX_RAY_CELLS, OCTREE_DEPTH};
+use crate::config::{
+    OctreeConfig, MAX_OCTREE_RESOLUTION_M, MAX_RAY_CELLS, MIN_OCTREE_RESOLUTION_M, OCTREE_DEPTH,
+};
 use crate::Error;
 use key::Grid;
 use logodds::LogOddsParams;
@@ -114,17 +116,19 @@ impl<'s> Octree<'s> {
     /// smaller than one leaf block plus one inner block.
     pub fn new(storage: &'s mut [u8], config: &OctreeConfig) -> Result<Self, Error> {
         let r = config.resolution_m;
-        if !(0.001..=10.0).contains(&r) {
+        if !(MIN_OCTREE_RESOLUTION_M..=MAX_OCTREE_RESOLUTION_M).contains(&r) {
             return Err(Error::BadParameter(
-                "octree resolution_m must be in [0.001, 10]",
+                "the octree cell side (resolution) must be from 0.001 to 10 m",
             ));
         }
         let cells = config.max_range_m / r;
         if !(config.max_range_m > 0.0 && cells <= MAX_RAY_CELLS as f32) {
             return Err(Error::BadParameter(
-                "octree max_range_m must be positive and at most MAX_RAY_CELLS cells",
+                "the octree's maximum ray range must be positive and at most 16384 cells long",
             ));
         }
+        // The message above spells MAX_RAY_CELLS out for people.
+        const _: () = assert!(MAX_RAY_CELLS == 16384);
         let params = LogOddsParams::new(config)?;
         let needed = octree_storage_bytes(1, 1);
         if storage.len() < needed {
