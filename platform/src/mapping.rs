@@ -13,11 +13,11 @@ use std::time::Instant;
 
 use nalgebra::Isometry3;
 use slam_core::config::{
-    OctreeConfig, MAX_OCTREE_RESOLUTION_M, MAX_RAY_CELLS, MIN_OCTREE_RESOLUTION_M,
+    OctreeConfig, MAX_OCTREE_RESOLUTION_M, MAX_RAY_CELLS, MIN_OCTREE_RESOLUTION_M, OCTREE_DEPTH,
 };
 use slam_core::geometry::camera::PinholeCamera;
 use slam_core::image::DepthView;
-use slam_core::map::octree::pool::LEAF_BLOCK_BYTES;
+use slam_core::map::octree::pool::{INNER_BLOCK_BYTES, LEAF_BLOCK_BYTES};
 use slam_core::map::{update_set_storage_bytes, Octree, OctreeStats, UpdateSet};
 
 use crate::cloud::{frame_points, voxel_filter};
@@ -191,27 +191,26 @@ pub fn check_resolution(octree: &OctreeConfig) -> Result<()> {
     Ok(())
 }
 
-/// Bytes of the octree pool a leaf takes at the least (a leaf block holds 8 leaves).
-const LEAF_BYTES: f64 = (LEAF_BLOCK_BYTES / 8) as f64;
-
-/// A lower estimate of the octree pool bytes that inserting `depth` alone takes at cell side
+/// An estimate of the octree pool bytes that inserting `depth` alone takes at cell side
 /// `resolution` (one pixel in `pixel_step`, rays cut at `max_range`).
 ///
-/// A ray crosses at least one cell per `sqrt(3) * resolution` of its length. Beyond the range
-/// where a ray is more than a cell diagonal away from its neighbours, no other ray crosses its
-/// cells; nearer, the rays share cells, and a ray is charged its share of the cross-section
-/// only. Every cell is a leaf of at least [`LEAF_BYTES`] bytes.
-pub fn frame_pool_bytes_at_least(
+/// The pool holds blocks of 8 siblings: leaf blocks ([`LEAF_BLOCK_BYTES`]) under the nodes of
+/// side `2 * resolution`, inner blocks ([`INNER_BLOCK_BYTES`]) under the nodes of side
+/// `4 * resolution`, `8 * resolution`, and so on up the 16 levels. At each level, a ray's
+/// nodes are its own where it is more than a node side away from its neighbouring rays
+/// (one node per side of length), and shared where the rays are denser (the ray then pays its
+/// share of the frustum's cross-section). On the synthetic room, from 4 mm to 5 cm cells and
+/// pixel steps 1 and 4, the pools actually used were 0.7 to 1.6 times this estimate.
+pub fn frame_pool_bytes(
     cam: &crate::dataset::camera::Camera,
     depth: &crate::image::DepthImage,
     resolution: f64,
     max_range: f64,
     pixel_step: usize,
 ) -> f64 {
-    let diagonal = 3f64.sqrt() * resolution;
     let step = pixel_step.max(1);
     let f = cam.fx.min(cam.fy);
-    let mut cells = 0.0;
+    let mut bytes = 0.0;
     for y in (0..depth.height as usize).step_by(step) {
         for x in (0..depth.width as usize).step_by(step) {
             let d = f64::from(depth.data[y * depth.width as usize + x]);
@@ -223,18 +222,33 @@ pub fn frame_pool_bytes_at_least(
             let length = (d * norm).min(max_range);
             // The angle to a neighbouring ray, smallest across the ray (cos^2 off axis).
             let theta = step as f64 / (f * norm * norm);
-            let apart = diagonal / theta;
-            let near = length.min(apart);
-            cells += theta * theta * near.powi(3) / (3.0 * diagonal * diagonal * diagonal);
-            cells += (length - apart).max(0.0) / diagonal;
+            for level in 0..i32::from(OCTREE_DEPTH) {
+                let side = resolution * 2f64.powi(level + 1);
+                let apart = side / theta;
+                let near = length.min(apart);
+                let blocks = theta * theta * near.powi(3) / (3.0 * side.powi(3))
+                    + (length - apart).max(0.0) / side;
+                let cost = if level == 0 {
+                    LEAF_BLOCK_BYTES
+                } else {
+                    INNER_BLOCK_BYTES
+                };
+                bytes += blocks * cost as f64;
+            }
         }
     }
-    cells * LEAF_BYTES
+    bytes
 }
 
-/// Checks up front that the first frame to insert (the first of the first `n` with depth) fits
-/// the octree pool at the chosen resolution ([`frame_pool_bytes_at_least`]); the message gives
-/// the smallest `--resolution` and `--pool-mib` that would do.
+/// The pool used is at least this share of [`frame_pool_bytes`] (measured: 0.52 and more).
+const POOL_ESTIMATE_LOW: f64 = 0.5;
+/// The pool used is at most this multiple of [`frame_pool_bytes`] (measured: 1.45 and less).
+const POOL_ESTIMATE_HIGH: f64 = 1.5;
+
+/// Checks up front that the first frame to insert (the first of the first `n` with depth) can
+/// fit the octree pool at the chosen resolution ([`frame_pool_bytes`]): refused when even the
+/// low end of the estimate is more than the pool; the message gives a `--resolution` and a
+/// `--pool-mib` at which the high end fits.
 fn check_pool(dataset: &Dataset, options: &MapOptions, n: usize) -> Result<()> {
     let Some(i) = (0..n).find(|&i| dataset.frames[i].depth.is_some()) else {
         return Ok(());
@@ -245,33 +259,39 @@ fn check_pool(dataset: &Dataset, options: &MapOptions, n: usize) -> Result<()> {
     };
     let cam = &dataset.camera;
     let range = f64::from(options.octree.max_range_m);
-    let need = |r: f64| frame_pool_bytes_at_least(cam, depth, r, range, options.pixel_step);
+    let need = |r: f64| frame_pool_bytes(cam, depth, r, range, options.pixel_step);
     let r = f64::from(options.octree.resolution_m);
     let pool = options.pool_bytes as f64;
     let bytes = need(r);
-    if bytes <= pool {
+    if bytes * POOL_ESTIMATE_LOW <= pool {
         return Ok(());
     }
     // The estimate falls as the cells grow: bisect for the smallest side that fits.
     let (mut lo, mut hi) = (r, f64::from(RESOLUTION_RANGE_M.1));
     for _ in 0..40 {
         let mid = 0.5 * (lo + hi);
-        if need(mid) <= pool {
+        if need(mid) * POOL_ESTIMATE_HIGH <= pool {
             hi = mid;
         } else {
             lo = mid;
         }
     }
     let mib = |b: f64| (b / f64::from(1u32 << 20)).ceil();
+    // Three significant digits, rounded up so that the value given fits.
+    let decimals = (2 - hi.log10().floor() as i32).max(0);
+    let unit = 10f64.powi(-decimals);
+    let smallest = (hi / unit).ceil() * unit;
     Err(Error::data(format!(
-        "--resolution {r} m: frame {i} alone needs at least {} MiB of octree nodes at this \
-         cell side, more than --pool-mib {}; give --resolution from {:.4} to {} m, or \
-         --pool-mib of at least {} (or a larger --pixel-step)",
+        "--resolution {} m: frame {i} alone needs about {} MiB of octree nodes at this cell \
+         side (at least {} MiB), more than --pool-mib {}; give --resolution from \
+         {smallest:.*} to {} m, or --pool-mib of at least {} (or a larger --pixel-step)",
+        options.octree.resolution_m,
         mib(bytes),
+        mib(bytes * POOL_ESTIMATE_LOW),
         options.pool_bytes >> 20,
-        hi * 1.0001,
+        decimals as usize,
         RESOLUTION_RANGE_M.1,
-        mib(bytes)
+        mib(bytes * POOL_ESTIMATE_HIGH)
     )))
 }
 
@@ -298,7 +318,7 @@ pub fn check_options(options: &MapOptions) -> Result<()> {
 ///
 /// Before any work, the options are checked ([`check_options`]), the output paths too
 /// ([`crate::output::prepare_file`], which creates their folders), the dataset must have depth,
-/// and the first frame must fit the pool ([`frame_pool_bytes_at_least`]). A map into which no
+/// and the first frame must fit the pool ([`frame_pool_bytes`]). A map into which no
 /// point could be inserted is an error, not an empty file.
 pub fn run_map(
     dataset: &Dataset,
