@@ -214,7 +214,7 @@ pub fn frame_pool_bytes(
     for y in (0..depth.height as usize).step_by(step) {
         for x in (0..depth.width as usize).step_by(step) {
             let d = f64::from(depth.data[y * depth.width as usize + x]);
-            if !(d > 0.0) {
+            if d.is_nan() || d <= 0.0 {
                 continue;
             }
             let (u, v) = ((x as f64 - cam.cx) / cam.fx, (y as f64 - cam.cy) / cam.fy);
