@@ -7,21 +7,12 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
+
+use common::{slam, stderr};
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use platform::trajectory::{StampedPose, Trajectory};
-
-fn slam(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_slam"))
-        .args(args)
-        .output()
-        .expect("run slam")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
-}
 
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).to_string()
