@@ -330,10 +330,8 @@ pub fn run_map(
     let cam = &dataset.camera;
     let (w, h) = (cam.width as usize, cam.height as usize);
     check_options(options)?;
-    crate::output::prepare_file(bt, "--out")?;
-    if let Some(c) = cloud {
-        crate::output::prepare_file(c, "--cloud")?;
-    }
+    let bt_folders = crate::output::prepare_file(bt, "--out")?;
+    let cloud_folders = crate::output::prepare_optional(cloud, "--cloud")?;
     crate::run::require_depth(
         dataset,
         "slam map needs a depth image per frame, so this folder cannot be mapped",
@@ -478,6 +476,8 @@ pub fn run_map(
     };
     let bt_bytes = bt_file.len();
     let outputs = staged.commit()?;
+    bt_folders.keep();
+    cloud_folders.keep();
     Ok(MapSummary {
         pose_source,
         frames: n,

@@ -42,13 +42,45 @@ fn parent_of(path: &Path) -> &Path {
     }
 }
 
+/// The folders a check created ([`prepare_file`], [`prepare_dir`]). Dropped without
+/// [`Created::keep`], after an error, it removes those still empty, so that a failed command
+/// leaves no empty folder behind.
+#[must_use = "dropping it removes the folders it created; call keep() once the outputs are written"]
+#[derive(Debug, Default)]
+pub struct Created(Vec<PathBuf>);
+
+impl Created {
+    /// Keeps the folders (the outputs are written).
+    pub fn keep(mut self) {
+        self.0.clear();
+    }
+}
+
+impl Drop for Created {
+    fn drop(&mut self) {
+        // Deepest first; a folder that is not empty stays.
+        for d in &self.0 {
+            let _ = std::fs::remove_dir(d);
+        }
+    }
+}
+
 /// Creates `dir` and its parents, then proves that it takes new files.
-fn writable_dir(dir: &Path, flag: &str) -> Result<()> {
+fn writable_dir(dir: &Path, flag: &str) -> Result<Created> {
     if dir.exists() && !dir.is_dir() {
         return Err(Error::invalid(
             dir,
             format!("{flag}: is not a folder (expected a folder to write into)"),
         ));
+    }
+    let mut created = Created::default();
+    let mut p = dir;
+    while !p.exists() {
+        created.0.push(p.to_path_buf());
+        match p.parent() {
+            Some(q) if !q.as_os_str().is_empty() => p = q,
+            _ => break,
+        }
     }
     std::fs::create_dir_all(dir).map_err(|e| {
         Error::invalid(dir, format!("{flag}: cannot create the output folder: {e}"))
@@ -61,13 +93,14 @@ fn writable_dir(dir: &Path, flag: &str) -> Result<()> {
         )
     })?;
     let _ = std::fs::remove_file(&probe);
-    Ok(())
+    Ok(created)
 }
 
 /// Checks the output file `path` of the flag `flag` (for messages, e.g. `--out`) before any
 /// work: creates its missing parent folders, refuses a folder, and checks that its folder
-/// takes new files. Nothing is left behind but the created folders.
-pub fn prepare_file(path: &Path, flag: &str) -> Result<()> {
+/// takes new files. Nothing is left behind but the created folders, which the returned
+/// [`Created`] removes again unless kept.
+pub fn prepare_file(path: &Path, flag: &str) -> Result<Created> {
     if path.is_dir() {
         return Err(Error::invalid(
             path,
@@ -75,16 +108,22 @@ pub fn prepare_file(path: &Path, flag: &str) -> Result<()> {
         ));
     }
     if is_special(path) {
-        return Ok(());
+        return Ok(Created::default());
     }
     writable_dir(parent_of(path), flag)
 }
 
+/// [`prepare_file`] for an optional output (`--cloud`, `--plot`, `--preview`): nothing to check
+/// and no folder created when `None`.
+pub fn prepare_optional(path: Option<&Path>, flag: &str) -> Result<Created> {
+    path.map_or_else(|| Ok(Created::default()), |p| prepare_file(p, flag))
+}
+
 /// Checks the output folder `dir` of the flag `flag` before any work: creates it (and its
 /// parents) when missing, checks that it takes new files, and that none of `files` (names in
-/// it) is a folder.
-pub fn prepare_dir(dir: &Path, flag: &str, files: &[&str]) -> Result<()> {
-    writable_dir(dir, flag)?;
+/// it) is a folder. The returned [`Created`] removes the created folders again unless kept.
+pub fn prepare_dir(dir: &Path, flag: &str, files: &[&str]) -> Result<Created> {
+    let created = writable_dir(dir, flag)?;
     for name in files {
         let p = dir.join(name);
         if p.is_dir() {
@@ -94,7 +133,7 @@ pub fn prepare_dir(dir: &Path, flag: &str, files: &[&str]) -> Result<()> {
             ));
         }
     }
-    Ok(())
+    Ok(created)
 }
 
 /// Output files written to temporary names and renamed together by [`Staged::commit`].
@@ -254,18 +293,28 @@ mod tests {
     fn prepare_creates_parents_and_refuses_folders_and_files_as_folders() {
         let dir = scratch("prepare");
         let bt = dir.join("missing/deeper/m.bt");
-        prepare_file(&bt, "--out").unwrap();
+        let created = prepare_file(&bt, "--out").unwrap();
         assert!(bt.parent().unwrap().is_dir());
         assert!(entries(bt.parent().unwrap()).is_empty());
-        let e = prepare_file(&dir, "--out").unwrap_err().to_string();
+        // Dropped (a failed command): the folders go again.
+        drop(created);
+        assert!(!dir.join("missing").exists());
+        prepare_file(&bt, "--out").unwrap().keep();
+        assert!(bt.parent().unwrap().is_dir());
+        let e = prepare_file(&dir, "--out")
+            .map(Created::keep)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("--out: is a folder"), "{e}");
         std::fs::write(dir.join("file"), "").unwrap();
         let e = prepare_dir(&dir.join("file/run"), "--out", &[])
+            .map(Created::keep)
             .unwrap_err()
             .to_string();
         assert!(e.contains("--out: cannot create the output folder"), "{e}");
         std::fs::create_dir_all(dir.join("run/stats.csv")).unwrap();
         let e = prepare_dir(&dir.join("run"), "--out", &["stats.csv"])
+            .map(Created::keep)
             .unwrap_err()
             .to_string();
         assert!(e.contains("where the output file stats.csv goes"), "{e}");

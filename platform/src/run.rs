@@ -289,14 +289,14 @@ pub const RUN_FILES: [&str; 3] = ["trajectory.txt", "keyframes.txt", "stats.csv"
 
 /// Checks the output folder of a run before the run ([`crate::output::prepare_dir`]): creates
 /// it, checks that it takes files and that none of [`RUN_FILES`] is a folder.
-pub fn prepare_outputs(out: &Path) -> Result<()> {
+pub fn prepare_outputs(out: &Path) -> Result<crate::output::Created> {
     crate::output::prepare_dir(out, "--out", &RUN_FILES)
 }
 
 /// Writes `trajectory.txt`, `keyframes.txt` and `stats.csv` into `out`, all three or none:
 /// they are written to temporary names and renamed together ([`crate::output::Staged`]).
 pub fn write_outputs(summary: &RunSummary, out: &Path) -> Result<Vec<PathBuf>> {
-    prepare_outputs(out)?;
+    let created = prepare_outputs(out)?;
     let [traj, kf, stats] = RUN_FILES.map(|name| out.join(name));
     let mut staged = Staged::new();
     staged.write(&traj, summary.trajectory.to_tum_string().as_bytes())?;
@@ -329,5 +329,7 @@ pub fn write_outputs(summary: &RunSummary, out: &Path) -> Result<Vec<PathBuf>> {
         );
     }
     staged.write(&stats, csv.as_bytes())?;
-    staged.commit()
+    let files = staged.commit()?;
+    created.keep();
+    Ok(files)
 }

@@ -90,18 +90,18 @@ fn clear_sequence(dir: &Path) -> Result<()> {
 
 /// Checks the output folder before any rendering: creates it, refuses one that is not empty
 /// unless `force` (which clears the earlier sequence, [`clear_sequence`]).
-fn prepare_folder(dir: &Path, force: bool) -> Result<()> {
-    crate::output::prepare_dir(dir, "--out", &SEQUENCE_FILES)?;
+fn prepare_folder(dir: &Path, force: bool) -> Result<crate::output::Created> {
+    let created = crate::output::prepare_dir(dir, "--out", &SEQUENCE_FILES)?;
     let mut entries: Vec<String> = std::fs::read_dir(dir)
         .map_err(|e| Error::io(dir, e))?
         .flatten()
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
     if entries.is_empty() {
-        return Ok(());
+        return Ok(created);
     }
     if force {
-        return clear_sequence(dir);
+        return clear_sequence(dir).map(|()| created);
     }
     entries.sort();
     let shown: Vec<&str> = entries.iter().take(3).map(String::as_str).collect();
@@ -205,14 +205,16 @@ pub fn write_sequence(
     if options.frames == 0 {
         return Err(Error::data("--frames 0: expected an integer of at least 1"));
     }
-    if let Some(p) = &options.preview {
-        crate::output::prepare_file(p, "--preview")?;
-    }
-    prepare_folder(dir, options.force)?;
+    let preview_folders = crate::output::prepare_optional(options.preview.as_deref(), "--preview")?;
+    let folders = prepare_folder(dir, options.force)?;
     let result = write_files(synth, options, progress);
     if result.is_err() {
-        // No half sequence: the images this run wrote go too (the folder was empty).
+        // No half sequence: the images this run wrote go too (the folder was empty), and the
+        // folders created for it when they are empty.
         let _ = clear_sequence(dir);
+    } else {
+        folders.keep();
+        preview_folders.keep();
     }
     result
 }

@@ -16,7 +16,7 @@ use platform::eval::{
     RpeOptions,
 };
 use platform::export::plot::write_svg;
-use platform::output::prepare_file;
+use platform::output::{prepare_file, prepare_optional};
 use platform::trajectory::Trajectory;
 use platform::Result;
 
@@ -200,9 +200,7 @@ struct InfoArgs {
 }
 
 fn eval(args: &EvalArgs) -> Result<()> {
-    if let Some(p) = &args.plot {
-        prepare_file(p, "--plot")?;
-    }
+    let plot_folders = prepare_optional(args.plot.as_deref(), "--plot")?;
     let (gt, gt_warnings) = Trajectory::read_tum_with_warnings(&args.gt)?;
     let (est, est_warnings) = Trajectory::read_tum_with_warnings(&args.est)?;
     print_warnings(&gt_warnings, 10);
@@ -248,6 +246,7 @@ fn eval(args: &EvalArgs) -> Result<()> {
             axes[view.axes.1]
         );
     }
+    plot_folders.keep();
     if args.json {
         emit(&format!("{:#}\n", report.to_json()))
     } else {
@@ -309,7 +308,7 @@ fn builtin_sequence() -> Result<PathBuf> {
 
 fn run(args: &RunArgs) -> Result<()> {
     use std::io::IsTerminal;
-    platform::run::prepare_outputs(&args.out)?;
+    let out_folders = platform::run::prepare_outputs(&args.out)?;
     let given =
         args.dataset.dir.is_some() || args.dataset.dataset.is_some() || args.dataset.tum.is_some();
     let (dataset, temp) = if given {
@@ -342,6 +341,7 @@ fn run(args: &RunArgs) -> Result<()> {
         eprintln!("warning: {w}");
     }
     let files = platform::run::write_outputs(&summary, &args.out)?;
+    out_folders.keep();
     if let Some(dir) = temp {
         let _ = std::fs::remove_dir_all(dir);
     }
@@ -418,10 +418,8 @@ fn map(args: &MapArgs) -> Result<()> {
     };
     // The flags and output paths before the dataset (run_map checks them again).
     check_options(&options)?;
-    prepare_file(&args.out, "--out")?;
-    if let Some(c) = &args.cloud {
-        prepare_file(c, "--cloud")?;
-    }
+    let out_folders = prepare_file(&args.out, "--out")?;
+    let cloud_folders = prepare_optional(args.cloud.as_deref(), "--cloud")?;
     let dataset = args.dataset.open()?;
     print_warnings(&dataset.warnings, 10);
     let bar = progress_bar(dataset.len() as u64);
@@ -437,6 +435,8 @@ fn map(args: &MapArgs) -> Result<()> {
         },
     )?;
     bar.finish_and_clear();
+    out_folders.keep();
+    cloud_folders.keep();
     for w in &s.warnings {
         eprintln!("warning: {w}");
     }
