@@ -392,14 +392,26 @@ fn the_plot_is_an_svg_with_both_trajectories_and_the_error() {
     assert!(lines.iter().any(|(c, k)| c == GT_COLOUR && *k == 299));
     assert!(lines.iter().any(|(c, k)| c == EST_COLOUR && *k == 150));
 
-    let bad = dir.join("no-such-folder").join("plot.svg");
+    // A missing folder is created, as for every output of every command.
+    let nested = dir.join("no-such-folder").join("plot.svg");
+    let o = Command::new(env!("CARGO_BIN_EXE_slam"))
+        .args(["eval", &g, &e, "--plot", nested.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(nested.is_file());
+    // A folder that cannot be made (under a file) is an error naming it.
+    let bad = out.join("plot.svg");
     let o = Command::new(env!("CARGO_BIN_EXE_slam"))
         .args(["eval", &g, &e, "--plot", bad.to_str().unwrap()])
         .output()
         .unwrap();
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("no-such-folder"), "{err}");
+    assert!(
+        err.contains(&format!("{}: --plot: is not a folder", out.display())),
+        "{err}"
+    );
 }
 
 #[test]
