@@ -2,9 +2,10 @@
 //!
 //! ```text
 //!   Initialising --(keyframe with enough depth)--> Tracking <--> Relocalised
-//!        ^                                            |              ^
-//!        |                                   (too few inliers)       |
-//!        +---------------------------------------- Lost --(descriptor match + PnP)
+//!        ^                                          |     ^            ^
+//!        |                  (too few inliers, or    |     | (plausible |
+//!        |                   refused too often)     v     |  again)    |
+//!        +----------------------------------------- Lost -+--(descriptor match + PnP)
 //! ```
 //!
 //! Every frame the pyramid is rebuilt (two pyramids used in turn, so that the previous frame
@@ -12,10 +13,15 @@
 //!
 //! - **Initialising**: the first frame with depth becomes a keyframe at the world origin.
 //! - **Tracking / Relocalised**: `track_with_motion_model` (ORB-SLAM's name) runs the stages of an
-//!   ordinary frame over the correspondence set; too few PnP inliers make the state Lost and
-//!   the frame gets no pose. With a pose, a new keyframe is made when the keyframe rule says so
-//!   ([`need_new_keyframe`]).
-//! - **Lost**: [`relocalise`] against the recent keyframes; a relocalised frame becomes a
+//!   ordinary frame over the correspondence set; the first frame after a keyframe of
+//!   initialisation or relocalisation, which has no measured velocity, starts from the
+//!   [`reference_prior`] instead of "no motion". Too few PnP inliers make the state Lost and
+//!   the frame gets no pose. A pose is then checked ([`check_pose`]); one that fails a rule is
+//!   not reported either (Lost), but the points are kept and the next frames are tracked on
+//!   from the last reported pose, up to `PlausibilityConfig::max_unposed_frames`. With a
+//!   pose, a new keyframe is made when the keyframe rule says so ([`need_new_keyframe`]).
+//! - **Lost**: [`relocalise`] against the recent keyframes (with at least
+//!   `PlausibilityConfig::min_relocalisation_inliers` inliers); a relocalised frame becomes a
 //!   keyframe when it has depth.
 
 use crate::features::{Extractor, KeypointBuffer};
