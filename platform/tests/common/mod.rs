@@ -166,16 +166,3 @@ pub fn iso(rotvec: [f64; 3], t: [f64; 3]) -> Isometry3<f64> {
         UnitQuaternion::from_scaled_axis(Vector3::from(rotvec)),
     )
 }
-
-/// Runs the `slam` binary with `args` and returns what it did.
-pub fn slam(args: &[&str]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_slam"))
-        .args(args)
-        .output()
-        .expect("run slam")
-}
-
-/// The stderr of a run, as text.
-pub fn stderr(o: &std::process::Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
-}
