@@ -540,6 +540,98 @@ mod tests {
         assert_eq!(c.indices(), (0..10).collect::<Vec<_>>());
     }
 
+    /// A record at `stamp`, with `pose` as the tracker's (world from camera) or lost.
+    fn record(index: usize, stamp: f64, pose: Option<[f32; 3]>) -> FrameRecord {
+        use slam_core::geometry::se3::Pose;
+        use slam_core::tracking::{FrameOutput, PoseCheck, StageCounts, StageTimes};
+        FrameRecord {
+            index,
+            stamp,
+            output: FrameOutput {
+                state: if pose.is_some() {
+                    TrackingState::Tracking
+                } else {
+                    TrackingState::Lost
+                },
+                world_from_camera: pose.map(|t| {
+                    Pose::new(nalgebra::Rotation3::identity(), nalgebra::Vector3::from(t))
+                }),
+                counts: StageCounts::default(),
+                times: StageTimes::default(),
+                keyframe: false,
+                check: PoseCheck::default(),
+            },
+            seconds: 0.001,
+        }
+    }
+
+    #[test]
+    fn wrong_poses_losses_and_recovery_are_counted() {
+        let case = SweepCase {
+            preset: "room-static".into(),
+            seed: 1,
+            width: 64,
+            height: 48,
+            frames: 12,
+            kidnap: Some((3, 6)),
+        };
+        let indices = case.indices();
+        assert_eq!(indices, vec![0, 1, 2, 3, 6, 7, 8, 9, 10, 11]);
+        // The truth moves 10 cm per frame along x; the estimate follows it, but frame 6 (the
+        // first after the cut) is lost and frame 9 is 40 cm off.
+        let truth = |i: usize| [0.1 * i as f32, 0.0, 0.0];
+        let records: Vec<FrameRecord> = indices
+            .iter()
+            .enumerate()
+            .map(|(k, &i)| {
+                let pose = match i {
+                    6 => None,
+                    9 => Some([0.1 * 9.0, 0.4, 0.0]),
+                    _ => Some(truth(i)),
+                };
+                record(k, i as f64 / 30.0, pose)
+            })
+            .collect();
+        let to_traj = |poses: Vec<(f64, [f32; 3])>| {
+            Trajectory::from_poses(
+                poses
+                    .into_iter()
+                    .map(|(stamp, t)| StampedPose {
+                        stamp,
+                        pose: crate::pose::isometry_from_pose(&slam_core::geometry::se3::Pose::new(
+                            nalgebra::Rotation3::identity(),
+                            nalgebra::Vector3::from(t),
+                        )),
+                    })
+                    .collect(),
+            )
+        };
+        let est = to_traj(
+            records
+                .iter()
+                .filter_map(|r| {
+                    r.output
+                        .world_from_camera
+                        .map(|p| (r.stamp, [p.translation.x, p.translation.y, p.translation.z]))
+                })
+                .collect(),
+        );
+        let gt = to_traj(indices.iter().map(|&i| (i as f64 / 30.0, truth(i))).collect());
+        let r = evaluate_case(&case, &indices, records, &est, &gt).unwrap();
+        assert_eq!((r.posed, r.lost), (9, 1));
+        assert_eq!(r.wrong, 1, "only frame 9 is off by more than 10 cm");
+        assert!(r.frames.iter().any(|f| f.index == 9 && f.bad_step()));
+        assert_eq!(
+            r.recovery,
+            Some(Recovery {
+                frames_to_pose: Some(2),
+                wrong_after_cut: 1
+            })
+        );
+        let g = &summarise(std::slice::from_ref(&r))[0];
+        assert_eq!((g.seeds, g.wrong, g.lost, g.recovered), (1, 1, 1, (0, 1)));
+    }
+
     #[test]
     fn quantiles_as_numpy() {
         let v = [1.0, 2.0, 3.0, 4.0];
