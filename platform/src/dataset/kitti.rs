@@ -84,7 +84,11 @@ pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
 
 /// Reads `times.txt`: one time in seconds a line, ascending.
 pub fn read_times(path: &Path) -> Result<Vec<f64>> {
-    let text = read_text(path)?;
+    parse_times(path, &read_text(path)?)
+}
+
+/// Parses the text of a `times.txt` (see [`read_times`]); `path` is used in messages only.
+pub fn parse_times(path: &Path, text: &str) -> Result<Vec<f64>> {
     let mut out: Vec<f64> = Vec::new();
     for (i, raw) in text.split('\n').enumerate() {
         let Some(fields) = split_fields(raw) else {
@@ -113,7 +117,11 @@ pub fn read_times(path: &Path) -> Result<Vec<f64>> {
 
 /// Reads the `P0` row of `calib.txt` as a pinhole camera of the given size.
 pub fn read_calib(path: &Path, width: u32, height: u32) -> Result<Camera> {
-    let text = read_text(path)?;
+    parse_calib(path, &read_text(path)?, width, height)
+}
+
+/// Parses the text of a `calib.txt` (see [`read_calib`]); `path` is used in messages only.
+pub fn parse_calib(path: &Path, text: &str, width: u32, height: u32) -> Result<Camera> {
     for (i, raw) in text.split('\n').enumerate() {
         let Some(fields) = split_fields(raw) else {
             continue;
@@ -178,6 +186,34 @@ pub(crate) fn rigid_from_parts(m: Matrix3<f64>, t: [f64; 3]) -> Option<Isometry3
     ))
 }
 
+/// Parses the text of a KITTI `poses.txt` (one 3x4 pose of 12 numbers a line), the pose on
+/// the `k`-th pose line taking `times[k]`; poses beyond the last time are ignored with a
+/// warning. `path` is used in messages only.
+pub fn parse_poses(
+    path: &Path,
+    text: &str,
+    times: &[f64],
+    warnings: &mut Vec<Warning>,
+) -> Result<Trajectory> {
+    let mut poses = Vec::new();
+    for (i, raw) in text.split('\n').enumerate() {
+        if split_fields(raw).is_none_or(|f| f.is_empty()) {
+            continue;
+        }
+        let pose = parse_pose_row(path, i + 1, raw)?;
+        let Some(&stamp) = times.get(poses.len()) else {
+            warnings.push(Warning::at(
+                path,
+                i + 1,
+                "more poses than times: the rest is ignored",
+            ));
+            break;
+        };
+        poses.push(StampedPose { stamp, pose });
+    }
+    Ok(Trajectory::from_poses(poses))
+}
+
 fn read_ground_truth(dir: &Path, times: &[f64], warnings: &mut Vec<Warning>) -> Result<Trajectory> {
     let mut candidates = vec![dir.join("poses.txt")];
     if let (Some(seq), Some(root)) = (dir.file_name(), dir.parent().and_then(|p| p.parent())) {
@@ -190,24 +226,7 @@ fn read_ground_truth(dir: &Path, times: &[f64], warnings: &mut Vec<Warning>) -> 
         if !path.is_file() {
             continue;
         }
-        let text = read_text(&path)?;
-        let mut poses = Vec::new();
-        for (i, raw) in text.split('\n').enumerate() {
-            if split_fields(raw).is_none_or(|f| f.is_empty()) {
-                continue;
-            }
-            let pose = parse_pose_row(&path, i + 1, raw)?;
-            let Some(&stamp) = times.get(poses.len()) else {
-                warnings.push(Warning::at(
-                    &path,
-                    i + 1,
-                    "more poses than times: the rest is ignored",
-                ));
-                break;
-            };
-            poses.push(StampedPose { stamp, pose });
-        }
-        return Ok(Trajectory::from_poses(poses));
+        return parse_poses(&path, &read_text(&path)?, times, warnings);
     }
     let tum = dir.join("groundtruth.txt");
     if tum.is_file() {

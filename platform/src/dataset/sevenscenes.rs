@@ -120,9 +120,8 @@ pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
     })
 }
 
-/// Reads the numbers of a small matrix file (`rows` lines of `cols` numbers).
-fn read_matrix(path: &Path, rows: usize, cols: usize) -> Result<Vec<f64>> {
-    let text = read_text(path)?;
+/// Parses the numbers of a small matrix file (`rows` lines of `cols` numbers).
+fn parse_matrix(path: &Path, text: &str, rows: usize, cols: usize) -> Result<Vec<f64>> {
     let mut out = Vec::with_capacity(rows * cols);
     let mut seen = 0;
     for (i, raw) in text.split('\n').enumerate() {
@@ -156,7 +155,13 @@ fn read_matrix(path: &Path, rows: usize, cols: usize) -> Result<Vec<f64>> {
 /// Reads a 4x4 camera-to-world pose; `None` when it holds non-finite values (3DMatch marks lost
 /// frames with `-inf`).
 pub fn read_pose(path: &Path) -> Result<Option<nalgebra::Isometry3<f64>>> {
-    let v = read_matrix(path, 4, 4)?;
+    parse_pose(path, &read_text(path)?)
+}
+
+/// Parses the text of a `frame-XXXXXX.pose.txt` (see [`read_pose`]); `path` is used in
+/// messages only.
+pub fn parse_pose(path: &Path, text: &str) -> Result<Option<nalgebra::Isometry3<f64>>> {
+    let v = parse_matrix(path, text, 4, 4)?;
     if v.iter().any(|x| !x.is_finite()) {
         return Ok(None);
     }
@@ -173,7 +178,13 @@ pub fn read_pose(path: &Path) -> Result<Option<nalgebra::Isometry3<f64>>> {
 
 /// Reads `camera-intrinsics.txt` (3x3 matrix `fx 0 cx / 0 fy cy / 0 0 1`).
 pub fn read_intrinsics(path: &Path, width: u32, height: u32) -> Result<Camera> {
-    let k = read_matrix(path, 3, 3)?;
+    parse_intrinsics(path, &read_text(path)?, width, height)
+}
+
+/// Parses the text of a `camera-intrinsics.txt` (see [`read_intrinsics`]); `path` is used in
+/// messages only.
+pub fn parse_intrinsics(path: &Path, text: &str, width: u32, height: u32) -> Result<Camera> {
+    let k = parse_matrix(path, text, 3, 3)?;
     if !(k[0] > 0.0 && k[4] > 0.0) {
         return Err(Error::invalid(
             path,

@@ -9,7 +9,7 @@ use std::path::Path;
 
 use crate::dataset::associate::{associate, DEFAULT_MAX_DIFFERENCE};
 use crate::dataset::camera::{Camera, TUM_DEPTH_FACTOR};
-use crate::dataset::list::{read_file_list, FileList};
+use crate::dataset::list::{read_file_list, FileList, ListEntry};
 use crate::dataset::{choose_camera, Dataset, FrameRef, Layout};
 use crate::error::{Error, Result, Warning};
 use crate::trajectory::Trajectory;
@@ -36,21 +36,7 @@ pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
         None
     };
 
-    let mut frames: Vec<FrameRef> = rgb
-        .entries
-        .iter()
-        .map(|e| FrameRef {
-            stamp: e.stamp,
-            image: dir.join(&e.fields[0]),
-            depth: None,
-        })
-        .collect();
-    if let Some(d) = &depth {
-        for (i, j) in associate(&rgb.stamps(), &d.stamps(), 0.0, DEFAULT_MAX_DIFFERENCE) {
-            frames[i].depth = Some(dir.join(&d.entries[j].fields[0]));
-        }
-    }
-    frames.sort_by(|a, b| a.stamp.total_cmp(&b.stamp));
+    let frames = frames_from_lists(dir, &rgb, depth.as_ref());
 
     let gt_path = dir.join("groundtruth.txt");
     let ground_truth = if gt_path.is_file() {
@@ -96,6 +82,32 @@ pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
         depth_invalid: None,
         warnings,
     })
+}
+
+/// The frames of a TUM folder `dir` from its parsed `rgb.txt` and `depth.txt`: one a colour
+/// image, in time order, each with the depth image associated to it (as `associate.py` does,
+/// within 0.02 s) when there is one. File names are joined to `dir`, not looked at.
+pub fn frames_from_lists(dir: &Path, rgb: &FileList, depth: Option<&FileList>) -> Vec<FrameRef> {
+    // A data line has a timestamp and at least one more field (`parse_file_list`).
+    let file = |e: &ListEntry| dir.join(e.fields.first().map_or("", String::as_str));
+    let mut frames: Vec<FrameRef> = rgb
+        .entries
+        .iter()
+        .map(|e| FrameRef {
+            stamp: e.stamp,
+            image: file(e),
+            depth: None,
+        })
+        .collect();
+    if let Some(d) = depth {
+        for (i, j) in associate(&rgb.stamps(), &d.stamps(), 0.0, DEFAULT_MAX_DIFFERENCE) {
+            if let (Some(f), Some(e)) = (frames.get_mut(i), d.entries.get(j)) {
+                f.depth = Some(file(e));
+            }
+        }
+    }
+    frames.sort_by(|a, b| a.stamp.total_cmp(&b.stamp));
+    frames
 }
 
 /// `fr1`, `fr2` or `fr3` when the folder name or the list's comment lines name the sequence.

@@ -50,6 +50,11 @@ pub fn write_ply(path: &Path, points: &[CloudPoint]) -> Result<usize> {
 /// Reads a file written by [`write_ply`] (binary little-endian, the same properties).
 pub fn read_ply(path: &Path) -> Result<Vec<CloudPoint>> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_ply(path, &bytes)
+}
+
+/// Parses the bytes of a PLY file of [`write_ply`]'s layout; `path` is used in messages only.
+pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<Vec<CloudPoint>> {
     let end = b"end_header\n";
     let at = bytes
         .windows(end.len())

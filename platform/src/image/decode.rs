@@ -140,9 +140,15 @@ fn decode_jpeg_gray(path: &Path, bytes: &[u8]) -> Result<GrayImage> {
 /// The width and height of a PNG or JPEG file, read from its header only.
 pub fn image_size(path: &Path) -> Result<(u32, u32)> {
     let bytes = read_bytes(path)?;
-    match sniff(path, &bytes)? {
+    decode_size(path, &bytes)
+}
+
+/// The width and height of PNG or JPEG bytes, read from the header only; `path` is used in
+/// messages only.
+pub fn decode_size(path: &Path, bytes: &[u8]) -> Result<(u32, u32)> {
+    match sniff(path, bytes)? {
         Kind::Png => guarded(path, || {
-            let decoder = png::Decoder::new(std::io::Cursor::new(&bytes[..]));
+            let decoder = png::Decoder::new(std::io::Cursor::new(bytes));
             let reader = decoder
                 .read_info()
                 .map_err(|e| Error::invalid(path, format!("bad PNG: {e}")))?;
@@ -150,7 +156,7 @@ pub fn image_size(path: &Path) -> Result<(u32, u32)> {
             Ok((info.width, info.height))
         }),
         Kind::Jpeg => guarded(path, || {
-            let mut d = JpegDecoder::new(ZCursor::new(&bytes[..]));
+            let mut d = JpegDecoder::new(ZCursor::new(bytes));
             d.decode_headers()
                 .map_err(|e| Error::invalid(path, format!("bad JPEG: {e}")))?;
             let info = d

@@ -11,7 +11,9 @@
 mod decode;
 mod encode;
 
-pub use decode::{decode_depth, decode_gray, image_size, load_depth, load_gray, luma, to_gray};
+pub use decode::{
+    decode_depth, decode_gray, decode_size, image_size, load_depth, load_gray, luma, to_gray,
+};
 pub use encode::{encode_png, write_png};
 
 /// An owned 8-bit gray image, rows packed without padding.
