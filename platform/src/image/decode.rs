@@ -59,6 +59,24 @@ fn read_bytes(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).map_err(|e| Error::io(path, e))
 }
 
+/// The largest image side decoded, in pixels: slam-core's (no frame larger can be tracked).
+/// Checked on the header, before the pixels are allocated, so that a small file claiming a
+/// huge image is an error instead of an allocation of gigabytes.
+pub const MAX_IMAGE_SIDE: u32 = slam_core::config::MAX_IMAGE_DIM as u32;
+
+/// An error unless `width x height` is within [`MAX_IMAGE_SIDE`] a side.
+fn check_size(path: &Path, kind: &str, width: u32, height: u32) -> Result<()> {
+    if width > MAX_IMAGE_SIDE || height > MAX_IMAGE_SIDE {
+        return Err(Error::invalid(
+            path,
+            format!(
+                "{kind} of {width}x{height} pixels, expected at most {MAX_IMAGE_SIDE}x{MAX_IMAGE_SIDE}"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Runs a third-party decoder so that a panic inside it becomes an error.
 fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T>) -> Result<T> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or_else(|_| {
@@ -89,6 +107,8 @@ fn decode_png(path: &Path, bytes: &[u8], expand: bool) -> Result<RawPng> {
             png::Transformations::IDENTITY
         });
         let mut reader = decoder.read_info().map_err(bad)?;
+        let (width, height) = (reader.info().width, reader.info().height);
+        check_size(path, "PNG", width, height)?;
         let size = reader
             .output_buffer_size()
             .ok_or_else(|| Error::invalid(path, "PNG too large"))?;
@@ -112,13 +132,25 @@ fn decode_jpeg_gray(path: &Path, bytes: &[u8]) -> Result<GrayImage> {
             |e: zune_jpeg::errors::DecodeErrors| Error::invalid(path, format!("bad JPEG: {e}"));
         let mut probe = JpegDecoder::new(ZCursor::new(bytes));
         probe.decode_headers().map_err(bad)?;
+        let header = probe
+            .info()
+            .ok_or_else(|| Error::invalid(path, "bad JPEG: no header"))?;
+        check_size(
+            path,
+            "JPEG",
+            u32::from(header.width),
+            u32::from(header.height),
+        )?;
         let gray_input = matches!(probe.input_colorspace(), Some(ColorSpace::Luma));
         let out = if gray_input {
             ColorSpace::Luma
         } else {
             ColorSpace::RGB
         };
-        let options = DecoderOptions::default().jpeg_set_out_colorspace(out);
+        let options = DecoderOptions::default()
+            .jpeg_set_out_colorspace(out)
+            .set_max_width(MAX_IMAGE_SIDE as usize)
+            .set_max_height(MAX_IMAGE_SIDE as usize);
         let mut decoder = JpegDecoder::new_with_options(ZCursor::new(bytes), options);
         let pixels = decoder.decode().map_err(bad)?;
         let info = decoder

@@ -1,7 +1,8 @@
 //! Image files in, owned 8-bit gray and metric depth images out; and PNG files out, for the
 //! synthetic sequences and their previews.
 //!
-//! - PNG through the `png` crate, JPEG through `zune-jpeg`.
+//! - PNG through the `png` crate, JPEG through `zune-jpeg`; images larger than
+//!   [`MAX_IMAGE_SIDE`] a side are refused from their header, before any pixel is allocated.
 //! - 8-bit RGB(A) becomes gray with OpenCV's integer BT.601 luma,
 //!   `(R*4899 + G*9617 + B*1868 + 8192) >> 14`; gray images pass unchanged; alpha is ignored.
 //! - 16-bit gray depth PNGs are divided by the depth factor into metres; 0, and the optional
@@ -13,6 +14,7 @@ mod encode;
 
 pub use decode::{
     decode_depth, decode_gray, decode_size, image_size, load_depth, load_gray, luma, to_gray,
+    MAX_IMAGE_SIDE,
 };
 pub use encode::{encode_png, write_png};
 
