@@ -105,13 +105,13 @@ fn tracker_frame(out: &mut Vec<u8>, dx: u8, depth_raw: Option<u16>) {
     }
 }
 
-/// The tracker target's header: 64x48, 3 levels, 64 features, 10 inliers, a 7-pixel LK
+/// The tracker target's header: 96x96, 3 levels, 64 features, 10 inliers, a 7-pixel LK
 /// radius, `gate` (0 off, 1 homography, 2 fundamental), focal length 80, centred principal
 /// point, texture seed 0x04030201 and `frames` frames.
 fn tracker_header(gate: u8, frames: u8) -> Vec<u8> {
     vec![
-        56,
-        40,
+        88,
+        88,
         2,
         63,
         7,

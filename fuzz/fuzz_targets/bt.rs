@@ -26,7 +26,10 @@ fuzz_target!(|data: &[u8]| {
     let written = bt_bytes(&tree);
     let again = parse_bt(path, &written).expect("a written .bt parses");
     assert_eq!(again.nodes, file.nodes);
-    assert_eq!(again.data, file.data, "the node stream changed in a round trip");
+    assert_eq!(
+        again.data, file.data,
+        "the node stream changed in a round trip"
+    );
     let mut storage2 = vec![0u8; POOL_BYTES];
     let tree2 = again
         .into_tree(path, &mut storage2, &config)

@@ -18,7 +18,11 @@ fn crc32(parts: &[&[u8]]) -> u32 {
         for &b in *part {
             c ^= u32::from(b);
             for _ in 0..8 {
-                c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+                c = if c & 1 != 0 {
+                    0xEDB8_8320 ^ (c >> 1)
+                } else {
+                    c >> 1
+                };
             }
         }
     }
@@ -31,7 +35,9 @@ fn fix_crcs(bytes: &mut [u8]) {
     while let Some(len) = bytes.get(pos..pos + 4) {
         let len = u32::from_be_bytes([len[0], len[1], len[2], len[3]]) as usize;
         let body = pos + 4;
-        let Some(end) = body.checked_add(4 + len) else { return };
+        let Some(end) = body.checked_add(4 + len) else {
+            return;
+        };
         if end + 4 > bytes.len() {
             return;
         }

@@ -18,7 +18,12 @@ fuzz_target!(|data: &[u8]| {
         assert_eq!((cam.width, cam.height), (1241, 376));
     }
     let mut warnings = Vec::new();
-    if let Ok(t) = parse_poses(Path::new("poses.txt"), &text(parts[2]), &times, &mut warnings) {
+    if let Ok(t) = parse_poses(
+        Path::new("poses.txt"),
+        &text(parts[2]),
+        &times,
+        &mut warnings,
+    ) {
         assert!(t.poses.len() <= times.len());
         for p in &t.poses {
             assert!(p.pose.translation.vector.iter().all(|v| v.is_finite()));

@@ -62,7 +62,11 @@ fn key(b: &mut Bytes<'_>) -> Key {
     if tag & 3 == 3 {
         Key([b.u16(), b.u16(), b.u16()])
     } else {
-        Key([0, 1, 2].map(|_| 32768u16.wrapping_add(u16::from(b.u8()) << 2).wrapping_sub(512)))
+        Key([0, 1, 2].map(|_| {
+            32768u16
+                .wrapping_add(u16::from(b.u8()) << 2)
+                .wrapping_sub(512)
+        }))
     }
 }
 
@@ -82,7 +86,8 @@ fn check_stats(tree: &Octree<'_>) {
 /// Writes the tree's stream, reads it into a fresh tree and checks what came back.
 fn round_trip(tree: &Octree<'_>, keys: &[Key], storage: &mut [u8]) {
     let mut sink = VecSink(Vec::new());
-    tree.write_stream(&mut sink).expect("a Vec sink never fails");
+    tree.write_stream(&mut sink)
+        .expect("a Vec sink never fails");
     let nodes = tree.serialised_nodes();
     let mut other = Octree::new(storage, tree.config()).expect("the same config");
     match other.read_stream(&sink.0, nodes) {
@@ -90,12 +95,17 @@ fn round_trip(tree: &Octree<'_>, keys: &[Key], storage: &mut [u8]) {
             assert_eq!(used, sink.0.len());
             assert_eq!(states(&other, keys), states(tree, keys));
             let mut again = VecSink(Vec::new());
-            other.write_stream(&mut again).expect("a Vec sink never fails");
+            other
+                .write_stream(&mut again)
+                .expect("a Vec sink never fails");
             assert_eq!(again.0, sink.0, "the stream changed in a round trip");
             assert_eq!(other.serialised_nodes(), nodes);
         }
         // The read tree has the written tree's nodes, so a pool as large holds them.
-        Err(e) => panic!("a written stream does not read: {e:?} ({} bytes)", sink.0.len()),
+        Err(e) => panic!(
+            "a written stream does not read: {e:?} ({} bytes)",
+            sink.0.len()
+        ),
     }
     // The compact form, into a sink as large as the fuzzer says.
     let mut buf = vec![0u8; sink.0.len() + 16];
@@ -122,7 +132,8 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     let set_entries = 1usize << b.range(0, 10);
-    let mut set_storage = vec![0u8; update_set_storage_bytes(set_entries) - usize::from(b.u8() & 1)];
+    let mut set_storage =
+        vec![0u8; update_set_storage_bytes(set_entries) - usize::from(b.u8() & 1)];
     let mut set = UpdateSet::new(&mut set_storage).ok();
     let mut other_storage = vec![0u8; pool_bytes];
     let mut keys: Vec<Key> = Vec::new();
@@ -204,7 +215,11 @@ fuzz_target!(|data: &[u8]| {
             6 => {
                 let before = states(&tree, &keys);
                 tree.to_max_likelihood();
-                assert_eq!(states(&tree, &keys), before, "max-likelihood changed a state");
+                assert_eq!(
+                    states(&tree, &keys),
+                    before,
+                    "max-likelihood changed a state"
+                );
             }
             7 => {
                 let p = b.point();
@@ -239,7 +254,11 @@ fuzz_target!(|data: &[u8]| {
             12 => {
                 let k = key(&mut b);
                 let c = tree.centre(k, 16);
-                assert_eq!(tree.key(c), Some(k), "the centre of a cell is in another cell");
+                assert_eq!(
+                    tree.key(c),
+                    Some(k),
+                    "the centre of a cell is in another cell"
+                );
             }
             _ => {
                 if b.u8() & 1 == 1 {

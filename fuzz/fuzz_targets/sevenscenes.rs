@@ -15,8 +15,12 @@ fuzz_target!(|data: &[u8]| {
         assert!(pose.translation.vector.iter().all(|v| v.is_finite()));
         assert!(pose.rotation.coords.iter().all(|v| v.is_finite()));
     }
-    if let Ok(cam) = parse_intrinsics(Path::new("camera-intrinsics.txt"), &text(parts[1]), 640, 480)
-    {
+    if let Ok(cam) = parse_intrinsics(
+        Path::new("camera-intrinsics.txt"),
+        &text(parts[1]),
+        640,
+        480,
+    ) {
         assert!(cam.fx > 0.0 && cam.fy > 0.0);
     }
     let name = text(parts[2]);

@@ -13,8 +13,8 @@ use libfuzzer_sys::fuzz_target;
 use slam_core::image::Copied;
 use slam_core::tracking::{tracker_pixel_bytes, GeometricGate};
 use slam_core::{
-    DepthView, Frame, ImageView, NoClock, PinholeCamera, Tracker, TrackerConfig,
-    TrackerResources, TrackingState,
+    DepthView, Frame, ImageView, NoClock, PinholeCamera, Tracker, TrackerConfig, TrackerResources,
+    TrackingState,
 };
 use slam_fuzz::Bytes;
 
@@ -74,7 +74,10 @@ fuzz_target!(|data: &[u8]| {
     let cfg = config(&mut b, w, h);
     let cam = camera(&mut b, w, h);
     let bytes = tracker_pixel_bytes::<Copied>(w, h, &cfg.pyramid);
-    let mut res = Box::new(TrackerResources::<N, K, C, _>::with_pixels(vec![0u8; bytes]));
+    let mut res = Box::new(TrackerResources::<N, K, C, _>::with_pixels(vec![
+        0u8;
+        bytes
+    ]));
     let Ok(mut tracker) = Tracker::<N, K, C, Copied>::new(&mut res, cfg, cam) else {
         return;
     };
@@ -96,7 +99,9 @@ fuzz_target!(|data: &[u8]| {
             2 => {
                 let src = b.take(fw * fh);
                 gray.clear();
-                gray.extend((0..fw * fh).map(|i| src.get(i % src.len().max(1)).copied().unwrap_or(0)));
+                gray.extend(
+                    (0..fw * fh).map(|i| src.get(i % src.len().max(1)).copied().unwrap_or(0)),
+                );
             }
             _ => {
                 gray.clear();
@@ -119,9 +124,9 @@ fuzz_target!(|data: &[u8]| {
             }
             2 => {
                 let (base, slope) = (b.u16(), b.u8());
-                depth.extend((0..fw * fh).map(|i| {
-                    base.wrapping_add((i % fw) as u16 * u16::from(slope))
-                }));
+                depth.extend(
+                    (0..fw * fh).map(|i| base.wrapping_add((i % fw) as u16 * u16::from(slope))),
+                );
                 true
             }
             _ => {
