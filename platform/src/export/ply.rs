@@ -73,10 +73,13 @@ pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<Vec<CloudPoint>> {
         ));
     }
     let body = &bytes[at + end.len()..];
-    if body.len() != 15 * n {
+    // `n` comes from the file: 15 * n may not fit a usize.
+    let needed = n.checked_mul(15);
+    if needed != Some(body.len()) {
+        let needed = needed.map_or_else(|| format!("15 x {n}"), |b| b.to_string());
         return Err(Error::invalid(
             path,
-            format!("{n} points need {} bytes, found {}", 15 * n, body.len()),
+            format!("{n} points need {needed} bytes, found {}", body.len()),
         ));
     }
     Ok(body
@@ -89,4 +92,35 @@ pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<Vec<CloudPoint>> {
             }
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_and_wrong_lengths() {
+        let p = Path::new("c.ply");
+        let points = [CloudPoint {
+            xyz: [1.0, -2.0, 0.5],
+            rgb: [1, 2, 3],
+        }];
+        let bytes = ply_bytes(&points);
+        assert_eq!(parse_ply(p, &bytes).unwrap(), points);
+        let e = parse_ply(p, &bytes[..bytes.len() - 1])
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "c.ply: 1 points need 15 bytes, found 14");
+    }
+
+    /// A header whose vertex count times 15 bytes does not fit a usize is an error (it
+    /// overflowed: a panic with overflow checks, a wrong size without).
+    #[test]
+    fn vertex_count_too_large_for_its_byte_size() {
+        let n = usize::MAX / 15 + 1;
+        let e = parse_ply(Path::new("c.ply"), header(n).as_bytes())
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, format!("c.ply: {n} points need 15 x {n} bytes, found 0"));
+    }
 }
