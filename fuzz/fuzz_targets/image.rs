@@ -4,6 +4,11 @@
 //! An input whose first byte is odd has its PNG chunk checksums recomputed after that byte
 //! (a mutated chunk otherwise fails its CRC before the decoder looks at it); the byte is
 //! dropped either way.
+//!
+//! A panic inside the third-party decoders is no crash here: the decoding functions run them
+//! under `catch_unwind` and return an error (zune-jpeg 0.5.15 asserts in its AVX2 upsampler on
+//! some corrupt progressive JPEGs, `corpus/image/zune-progressive-panic.jpg`). Every other
+//! panic, and one that escapes the decoding functions, aborts as libFuzzer's hook does.
 #![no_main]
 
 use std::path::Path;
@@ -47,7 +52,34 @@ fn fix_crcs(bytes: &mut [u8]) {
     }
 }
 
+/// Source paths of the decoders whose panics the decoding functions turn into errors.
+const DECODERS: [&str; 6] = [
+    "/zune-jpeg-",
+    "/zune-core-",
+    "/png-",
+    "/fdeflate-",
+    "/miniz_oxide-",
+    "/flate2-",
+];
+
+/// Keeps libFuzzer's aborting panic hook for every panic but those raised in [`DECODERS`].
+fn quiet_decoder_panics() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let abort = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            let in_decoder = info
+                .location()
+                .is_some_and(|l| DECODERS.iter().any(|d| l.file().contains(d)));
+            if !in_decoder {
+                abort(info);
+            }
+        }));
+    });
+}
+
 fuzz_target!(|data: &[u8]| {
+    quiet_decoder_panics();
     let Some((&flags, rest)) = data.split_first() else {
         return;
     };

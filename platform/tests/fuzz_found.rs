@@ -57,3 +57,27 @@ fn jpeg_claiming_a_huge_image_is_an_error() {
     );
     assert_eq!(MAX_IMAGE_SIDE, 4096);
 }
+
+/// Found by `image` in the long run: a 344-byte progressive JPEG of 8x8 pixels on which
+/// zune-jpeg 0.5.15 fails an assertion in its AVX2 upsampler (`input.len() * 2 <=
+/// scratch_space.len()`). The decoder runs under `catch_unwind`, so the panic is an error
+/// naming the file and what was expected (the panic message is still printed to stderr).
+/// Without AVX2 the decoder takes another path and the test only asks for a consistent answer.
+#[test]
+fn jpeg_the_decoder_panics_on_is_an_error() {
+    // The corpus file starts with the image target's flag byte (0: nothing changed).
+    let bytes = &include_bytes!("../../fuzz/corpus/image/zune-progressive-panic.jpg")[1..];
+    let path = Path::new("bad.jpg");
+    assert_eq!(decode_size(path, bytes).unwrap(), (8, 8));
+    let expected =
+        "bad.jpg: the JPEG decoder failed on this file, expected a JPEG image it can decode";
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        assert_eq!(decode_gray(path, bytes).unwrap_err().to_string(), expected);
+        return;
+    }
+    match decode_gray(path, bytes) {
+        Ok(g) => assert_eq!((g.width, g.height, g.data.len()), (8, 8, 64)),
+        Err(e) => assert_eq!(e.to_string(), expected),
+    }
+}

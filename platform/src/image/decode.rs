@@ -77,12 +77,15 @@ fn check_size(path: &Path, kind: &str, width: u32, height: u32) -> Result<()> {
     Ok(())
 }
 
-/// Runs a third-party decoder so that a panic inside it becomes an error.
-fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T>) -> Result<T> {
+/// Runs a third-party decoder of `kind` (`PNG`, `JPEG`) so that a panic inside it becomes an
+/// error (zune-jpeg 0.5.15 panics on some corrupt progressive JPEGs, `fuzz/README.md`).
+fn guarded<T>(path: &Path, kind: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or_else(|_| {
         Err(Error::invalid(
             path,
-            "the image decoder failed on this file",
+            format!(
+                "the {kind} decoder failed on this file, expected a {kind} image it can decode"
+            ),
         ))
     })
 }
@@ -98,7 +101,7 @@ struct RawPng {
 }
 
 fn decode_png(path: &Path, bytes: &[u8], expand: bool) -> Result<RawPng> {
-    guarded(path, || {
+    guarded(path, "PNG", || {
         let bad = |e: png::DecodingError| Error::invalid(path, format!("bad PNG: {e}"));
         let mut decoder = png::Decoder::new(std::io::Cursor::new(bytes));
         decoder.set_transformations(if expand {
@@ -127,7 +130,7 @@ fn decode_png(path: &Path, bytes: &[u8], expand: bool) -> Result<RawPng> {
 }
 
 fn decode_jpeg_gray(path: &Path, bytes: &[u8]) -> Result<GrayImage> {
-    guarded(path, || {
+    guarded(path, "JPEG", || {
         let bad =
             |e: zune_jpeg::errors::DecodeErrors| Error::invalid(path, format!("bad JPEG: {e}"));
         let mut probe = JpegDecoder::new(ZCursor::new(bytes));
@@ -179,7 +182,7 @@ pub fn image_size(path: &Path) -> Result<(u32, u32)> {
 /// messages only.
 pub fn decode_size(path: &Path, bytes: &[u8]) -> Result<(u32, u32)> {
     match sniff(path, bytes)? {
-        Kind::Png => guarded(path, || {
+        Kind::Png => guarded(path, "PNG", || {
             let decoder = png::Decoder::new(std::io::Cursor::new(bytes));
             let reader = decoder
                 .read_info()
@@ -187,7 +190,7 @@ pub fn decode_size(path: &Path, bytes: &[u8]) -> Result<(u32, u32)> {
             let info = reader.info();
             Ok((info.width, info.height))
         }),
-        Kind::Jpeg => guarded(path, || {
+        Kind::Jpeg => guarded(path, "JPEG", || {
             let mut d = JpegDecoder::new(ZCursor::new(bytes));
             d.decode_headers()
                 .map_err(|e| Error::invalid(path, format!("bad JPEG: {e}")))?;
