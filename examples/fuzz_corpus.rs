@@ -2,8 +2,8 @@
 //! own writers: PNG images of `image::encode_png`, `.bt` files of `octomap_bt::bt_bytes`, PLY
 //! files of `ply::ply_bytes`, camera files of `Camera::to_file_string`, TUM trajectories of
 //! `Trajectory::to_tum_string`, and the byte programs of the tracker and octree targets
-//! (their layouts are in `fuzz/fuzz_targets/tracker.rs` and `octree.rs`). The JPEG seeds are
-//! made by hand (`fuzz/README.md`) and are not written here.
+//! (their layouts are in `fuzz/fuzz_targets/tracker.rs` and `octree.rs`). The JPEG seeds,
+//! made by hand, and the inputs the fuzzer crashed on are not written here (`fuzz/README.md`).
 //!
 //! ```text
 //! cargo run --example fuzz_corpus -- fuzz/corpus
