@@ -598,10 +598,12 @@ mod tests {
                     .into_iter()
                     .map(|(stamp, t)| StampedPose {
                         stamp,
-                        pose: crate::pose::isometry_from_pose(&slam_core::geometry::se3::Pose::new(
-                            nalgebra::Rotation3::identity(),
-                            nalgebra::Vector3::from(t),
-                        )),
+                        pose: crate::pose::isometry_from_pose(
+                            &slam_core::geometry::se3::Pose::new(
+                                nalgebra::Rotation3::identity(),
+                                nalgebra::Vector3::from(t),
+                            ),
+                        ),
                     })
                     .collect(),
             )
@@ -616,7 +618,12 @@ mod tests {
                 })
                 .collect(),
         );
-        let gt = to_traj(indices.iter().map(|&i| (i as f64 / 30.0, truth(i))).collect());
+        let gt = to_traj(
+            indices
+                .iter()
+                .map(|&i| (i as f64 / 30.0, truth(i)))
+                .collect(),
+        );
         let r = evaluate_case(&case, &indices, records, &est, &gt).unwrap();
         assert_eq!((r.posed, r.lost), (9, 1));
         assert_eq!(r.wrong, 1, "only frame 9 is off by more than 10 cm");

@@ -38,23 +38,7 @@ pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
         None
     };
 
-    let mut frames: Vec<FrameRef> = rgb
-        .entries
-        .iter()
-        .map(|e| FrameRef {
-            stamp: e.stamp,
-            image: dir.join(&e.fields[0]),
-            depth: None,
-            listed: Some((rgb_path.clone(), e.line)),
-            depth_listed: None,
-        })
-        .collect();
-    if let Some(d) = &depth {
-        for (i, j) in associate(&rgb.stamps(), &d.stamps(), 0.0, DEFAULT_MAX_DIFFERENCE) {
-            frames[i].depth = Some(dir.join(&d.entries[j].fields[0]));
-            frames[i].depth_listed = Some((depth_path.clone(), d.entries[j].line));
-        }
-    }
+    let frames = frames_from_lists(dir, &rgb, depth.as_ref());
 
     let gt_path = dir.join("groundtruth.txt");
     let ground_truth = if gt_path.is_file() {
@@ -100,6 +84,36 @@ pub fn open(dir: &Path, camera: Option<&str>) -> Result<Dataset> {
         depth_invalid: None,
         warnings,
     })
+}
+
+/// The frames of a TUM folder `dir` from its parsed `rgb.txt` and `depth.txt`: one a colour
+/// image, in time order, each with the depth image associated to it (as `associate.py` does,
+/// within 0.02 s) when there is one. File names are joined to `dir`, not looked at.
+pub fn frames_from_lists(dir: &Path, rgb: &FileList, depth: Option<&FileList>) -> Vec<FrameRef> {
+    let (rgb_path, depth_path) = (dir.join("rgb.txt"), dir.join("depth.txt"));
+    // A data line has a timestamp and at least one more field (`parse_file_list`).
+    let file = |fields: &[String]| dir.join(fields.first().map_or("", String::as_str));
+    let mut frames: Vec<FrameRef> = rgb
+        .entries
+        .iter()
+        .map(|e| FrameRef {
+            stamp: e.stamp,
+            image: file(&e.fields),
+            depth: None,
+            listed: Some((rgb_path.clone(), e.line)),
+            depth_listed: None,
+        })
+        .collect();
+    if let Some(d) = depth {
+        for (i, j) in associate(&rgb.stamps(), &d.stamps(), 0.0, DEFAULT_MAX_DIFFERENCE) {
+            if let (Some(f), Some(e)) = (frames.get_mut(i), d.entries.get(j)) {
+                f.depth = Some(file(&e.fields));
+                f.depth_listed = Some((depth_path.clone(), e.line));
+            }
+        }
+    }
+    frames.sort_by(|a, b| a.stamp.total_cmp(&b.stamp));
+    frames
 }
 
 /// `fr1`, `fr2` or `fr3` when the folder name or the list's comment lines name the sequence.

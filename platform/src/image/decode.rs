@@ -55,8 +55,12 @@ fn sniff(path: &Path, bytes: &[u8]) -> Result<Kind> {
     }
 }
 
-/// The largest image side decoded: the tracker's (a header claiming more is refused before any
-/// pixel buffer is allocated).
+/// The largest image side decoded, in pixels: slam-core's (no frame larger can be tracked).
+/// Checked on the header, before the pixels are allocated, so that a small file claiming a
+/// huge image is an error instead of an allocation of gigabytes.
+pub const MAX_IMAGE_SIDE: u32 = slam_core::config::MAX_IMAGE_DIM as u32;
+
+/// [`MAX_IMAGE_SIDE`] as a `usize`.
 const MAX_SIDE: usize = slam_core::config::MAX_IMAGE_DIM;
 
 /// An error unless `width` x `height` is a size the tracker takes.
@@ -104,12 +108,15 @@ fn read_bytes(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).map_err(|e| Error::io(path, e))
 }
 
-/// Runs a third-party decoder so that a panic inside it becomes an error.
-fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T>) -> Result<T> {
+/// Runs a third-party decoder of `kind` (`PNG`, `JPEG`) so that a panic inside it becomes an
+/// error (zune-jpeg 0.5.15 panics on some corrupt progressive JPEGs, `fuzz/README.md`).
+fn guarded<T>(path: &Path, kind: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or_else(|_| {
         Err(Error::invalid(
             path,
-            "the image decoder failed on this file (expected a readable PNG or JPEG image)",
+            format!(
+                "the {kind} decoder failed on this file, expected a {kind} image it can decode"
+            ),
         ))
     })
 }
@@ -125,7 +132,7 @@ struct RawPng {
 }
 
 fn decode_png(path: &Path, bytes: &[u8], expand: bool) -> Result<RawPng> {
-    guarded(path, || {
+    guarded(path, "PNG", || {
         let bad = |e: png::DecodingError| bad_png(path, e);
         let mut decoder = png::Decoder::new(std::io::Cursor::new(bytes));
         decoder.set_transformations(if expand {
@@ -154,7 +161,7 @@ fn decode_png(path: &Path, bytes: &[u8], expand: bool) -> Result<RawPng> {
 }
 
 fn decode_jpeg_gray(path: &Path, bytes: &[u8]) -> Result<GrayImage> {
-    guarded(path, || {
+    guarded(path, "JPEG", || {
         let bad = |e: zune_jpeg::errors::DecodeErrors| bad_jpeg(path, e);
         // Strict: a truncated or corrupt stream is an error, not an image filled with gray.
         let options = DecoderOptions::default()
@@ -191,15 +198,21 @@ fn decode_jpeg_gray(path: &Path, bytes: &[u8]) -> Result<GrayImage> {
 /// The width and height of a PNG or JPEG file, read from its header only.
 pub fn image_size(path: &Path) -> Result<(u32, u32)> {
     let bytes = read_bytes(path)?;
-    match sniff(path, &bytes)? {
-        Kind::Png => guarded(path, || {
-            let decoder = png::Decoder::new(std::io::Cursor::new(&bytes[..]));
+    decode_size(path, &bytes)
+}
+
+/// The width and height of PNG or JPEG bytes, read from the header only; `path` is used in
+/// messages only.
+pub fn decode_size(path: &Path, bytes: &[u8]) -> Result<(u32, u32)> {
+    match sniff(path, bytes)? {
+        Kind::Png => guarded(path, "PNG", || {
+            let decoder = png::Decoder::new(std::io::Cursor::new(bytes));
             let reader = decoder.read_info().map_err(|e| bad_png(path, e))?;
             let info = reader.info();
             Ok((info.width, info.height))
         }),
-        Kind::Jpeg => guarded(path, || {
-            let mut d = JpegDecoder::new(ZCursor::new(&bytes[..]));
+        Kind::Jpeg => guarded(path, "JPEG", || {
+            let mut d = JpegDecoder::new(ZCursor::new(bytes));
             d.decode_headers().map_err(|e| bad_jpeg(path, e))?;
             let info = d.info().ok_or_else(|| bad_jpeg(path, "no header"))?;
             Ok((info.width as u32, info.height as u32))
