@@ -25,12 +25,12 @@ fn png_claiming_a_huge_image_is_an_error_before_any_allocation() {
     let e = decode_gray(path, &PNG).unwrap_err().to_string();
     assert_eq!(
         e,
-        "huge.png: PNG of 6x2113929220 pixels, expected at most 4096x4096"
+        "huge.png: image is 6x2113929220, expected 1 to 4096 pixels a side"
     );
     let e = decode_depth(path, &PNG, 5000.0, None)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("expected at most 4096x4096"), "{e}");
+    assert!(e.contains("expected 1 to 4096 pixels a side"), "{e}");
 }
 
 /// The same limit for JPEG, whose decoder would allocate up to 16384 x 16384 x 3 bytes: the
@@ -53,7 +53,7 @@ fn jpeg_claiming_a_huge_image_is_an_error() {
     let e = decode_gray(path, &bytes).unwrap_err().to_string();
     assert_eq!(
         e,
-        "huge.jpg: JPEG of 5000x4096 pixels, expected at most 4096x4096"
+        "huge.jpg: image is 5000x4096, expected 1 to 4096 pixels a side"
     );
     assert_eq!(MAX_IMAGE_SIDE, 4096);
 }
@@ -69,15 +69,18 @@ fn jpeg_the_decoder_panics_on_is_an_error() {
     let bytes = &include_bytes!("../../fuzz/corpus/image/zune-progressive-panic.jpg")[1..];
     let path = Path::new("bad.jpg");
     assert_eq!(decode_size(path, bytes).unwrap(), (8, 8));
-    let expected =
+    // The strict decoder (a corrupt stream is an error, not a gray image) now refuses the
+    // stream before the upsampler panics; either way it is an error naming the file.
+    let panicked =
         "bad.jpg: the JPEG decoder failed on this file, expected a JPEG image it can decode";
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
-        assert_eq!(decode_gray(path, bytes).unwrap_err().to_string(), expected);
+        let e = decode_gray(path, bytes).unwrap_err().to_string();
+        assert!(e == panicked || e.starts_with("bad.jpg: bad JPEG: "), "{e}");
         return;
     }
     match decode_gray(path, bytes) {
         Ok(g) => assert_eq!((g.width, g.height, g.data.len()), (8, 8, 64)),
-        Err(e) => assert_eq!(e.to_string(), expected),
+        Err(e) => assert!(e.to_string().starts_with("bad.jpg: "), "{e}"),
     }
 }

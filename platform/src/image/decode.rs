@@ -164,14 +164,13 @@ fn decode_jpeg_gray(path: &Path, bytes: &[u8]) -> Result<GrayImage> {
     guarded(path, "JPEG", || {
         let bad = |e: zune_jpeg::errors::DecodeErrors| bad_jpeg(path, e);
         // Strict: a truncated or corrupt stream is an error, not an image filled with gray.
-        let options = DecoderOptions::default()
-            .set_strict_mode(true)
-            .set_max_width(MAX_SIDE)
-            .set_max_height(MAX_SIDE);
-        let mut probe = JpegDecoder::new_with_options(ZCursor::new(bytes), options);
+        // The header is read without the size limits so that our message names the size.
+        let strict = DecoderOptions::default().set_strict_mode(true);
+        let mut probe = JpegDecoder::new_with_options(ZCursor::new(bytes), strict);
         probe.decode_headers().map_err(bad)?;
         let header = probe.info().ok_or_else(|| bad_jpeg(path, "no header"))?;
         check_size(path, header.width as usize, header.height as usize)?;
+        let options = strict.set_max_width(MAX_SIDE).set_max_height(MAX_SIDE);
         let gray_input = matches!(probe.input_colorspace(), Some(ColorSpace::Luma));
         let out = if gray_input {
             ColorSpace::Luma
