@@ -229,23 +229,8 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
                     None
                 }
             }
-            TrackingState::Tracking | TrackingState::Relocalised => self.track_frame(
-                depth,
-                &mut counts,
-                &mut times,
-                &mut check,
-                &mut keyframe,
-                clock,
-            ),
-            TrackingState::Lost if self.unposed > 0 => self.track_frame(
-                depth,
-                &mut counts,
-                &mut times,
-                &mut check,
-                &mut keyframe,
-                clock,
-            ),
-            TrackingState::Lost => {
+            // Lost and not coasting after a refused pose: relocalise.
+            TrackingState::Lost if self.unposed == 0 => {
                 let t = clock.now_ns();
                 let pose = self.relocalise(&mut counts);
                 times.keyframe_ns = clock.now_ns().saturating_sub(t);
@@ -262,6 +247,16 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
                     None => None,
                 }
             }
+            // Lost here is coasting after a refused pose: still tracked by flow.
+            TrackingState::Tracking | TrackingState::Relocalised | TrackingState::Lost => self
+                .track_frame(
+                    depth,
+                    &mut counts,
+                    &mut times,
+                    &mut check,
+                    &mut keyframe,
+                    clock,
+                ),
         };
         Ok(FrameOutput {
             state: self.state,
