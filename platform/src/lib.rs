@@ -28,6 +28,7 @@ pub mod image;
 pub mod mapping;
 pub mod output;
 pub mod pose;
+pub mod rejection;
 pub mod run;
 pub mod sweep;
 pub mod synth;

@@ -358,8 +358,14 @@ pub fn run_map(
             .collect();
         (poses, "ground truth".to_string())
     } else {
-        let summary =
-            crate::run::run_dataset(dataset, Some(n), &mut |i, k| progress("tracking", i, k))?;
+        let summary = crate::run::run_dataset(
+            dataset,
+            &crate::run::RunOptions {
+                max_frames: Some(n),
+                ..Default::default()
+            },
+            &mut |i, k| progress("tracking", i, k),
+        )?;
         warnings.extend(summary.warnings.iter().cloned());
         let mut poses = vec![None; n];
         for f in &summary.frames {

@@ -23,7 +23,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use slam_core::image::{Copied, DepthView, Frame, ImageView};
-use slam_core::tracking::tracker_pixel_bytes;
+use slam_core::tracking::{tracker_pixel_bytes, GeometricGate, MaskPrior};
 use slam_core::{
     Clock, FrameOutput, PinholeCamera, Tracker, TrackerConfig, TrackerResources, TrackingState,
 };
@@ -33,6 +33,7 @@ use crate::error::{shown, Error, Result};
 use crate::eval::{evaluate, EvalOptions, EvalReport};
 use crate::output::Staged;
 use crate::pose::isometry_from_pose;
+use crate::rejection::{MaskList, RejectionTally};
 use crate::trajectory::{StampedPose, Trajectory};
 
 /// Points per keyframe of the host tracker.
@@ -68,6 +69,11 @@ pub struct FrameRecord {
     pub output: FrameOutput,
     /// Wall time of the whole `process` call, seconds.
     pub seconds: f64,
+    /// The dynamic-point rejection against the frame's mask of moving objects, when it has one.
+    pub rejection: Option<RejectionTally>,
+    /// Every point of the rejection's record, with whether it lies on the frame's mask (when
+    /// [`RunOptions::keep_points`] asked for them).
+    pub points: Vec<(slam_core::tracking::PointFate, Option<bool>)>,
 }
 
 /// The result of a run.
@@ -97,6 +103,11 @@ impl RunSummary {
             .count()
     }
 
+    /// The dynamic-point rejection against the masks, summed over the frames that have one.
+    pub fn rejection(&self) -> Option<RejectionTally> {
+        total_rejection(&self.frames)
+    }
+
     /// Median and 99th percentile of the per-frame time, milliseconds.
     pub fn time_percentiles_ms(&self) -> (f64, f64) {
         let mut t: Vec<f64> = self.frames.iter().map(|f| f.seconds * 1e3).collect();
@@ -106,6 +117,59 @@ impl RunSummary {
         t.sort_by(f64::total_cmp);
         let at = |q: f64| t[((t.len() - 1) as f64 * q).round() as usize];
         (at(0.5), at(0.99))
+    }
+}
+
+/// The rejection tallies of `frames` summed (`None` when no frame had a mask).
+pub fn total_rejection(frames: &[FrameRecord]) -> Option<RejectionTally> {
+    let mut total: Option<RejectionTally> = None;
+    for t in frames.iter().filter_map(|f| f.rejection.as_ref()) {
+        total.get_or_insert_with(RejectionTally::default).add(t);
+    }
+    total.map(|mut t| {
+        t.frames = frames.iter().filter(|f| f.rejection.is_some()).count();
+        t
+    })
+}
+
+/// How `slam run` tracks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunOptions {
+    /// Process at most this many frames.
+    pub max_frames: Option<usize>,
+    /// Run the dynamic-point rejection (default true).
+    pub dynamic_rejection: bool,
+    /// The geometric gate (default: the tracker's).
+    pub gate: Option<GeometricGate>,
+    /// Give the tracker the dataset's masks of moving objects (`mask.txt`) as its dynamic
+    /// prior (default false: the masks only measure the rejection).
+    pub mask_prior: bool,
+    /// Keep every point of the rejection's record per frame ([`FrameRecord::points`]; default
+    /// false).
+    pub keep_points: bool,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            max_frames: None,
+            dynamic_rejection: true,
+            gate: None,
+            mask_prior: false,
+            keep_points: false,
+        }
+    }
+}
+
+impl RunOptions {
+    /// The tracker configuration for `width x height` frames.
+    pub fn tracker_config(&self, width: usize, height: usize) -> TrackerConfig {
+        let mut cfg = TrackerConfig::new(width, height);
+        cfg.dynamic.enabled = self.dynamic_rejection;
+        if let Some(g) = self.gate {
+            cfg.gate = g;
+        }
+        cfg
     }
 }
 
@@ -155,13 +219,16 @@ pub(crate) fn require_depth(dataset: &Dataset, consequence: &str) -> Result<()> 
     Err(Error::data(format!("{why}; {consequence}")))
 }
 
-/// Runs the tracker over `dataset` (at most `max_frames` frames), calling `progress` after
-/// each frame.
+/// Runs the tracker over `dataset` as `options` say, calling `progress` after each frame. A
+/// TUM folder with a `mask.txt` (masks of moving objects, as `slam synth` writes) has its
+/// masks read too, to measure the dynamic-point rejection ([`RejectionTally`]) and, with
+/// [`RunOptions::mask_prior`], as the tracker's dynamic prior.
 pub fn run_dataset(
     dataset: &Dataset,
-    max_frames: Option<usize>,
+    options: &RunOptions,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<RunSummary> {
+    let max_frames = options.max_frames;
     let cam = &dataset.camera;
     let (w, h) = (cam.width as usize, cam.height as usize);
     let mut warnings = Vec::new();
@@ -178,6 +245,14 @@ pub fn run_dataset(
     let camera = PinholeCamera::new(cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
     let n = max_frames.unwrap_or(usize::MAX).min(dataset.len());
     let mut depth_mm: Vec<u16> = Vec::new();
+    let masks = MaskList::open(&dataset.root)?;
+    if options.mask_prior && masks.is_none() {
+        return Err(Error::data(format!(
+            "{}: --dynamic-prior mask needs a mask.txt listing masks of moving objects (as \
+             `slam synth` writes); there is none",
+            dataset.root.display()
+        )));
+    }
     let mut load = |i: usize| -> Result<HostFrame> {
         // Sizes are checked there: image as the camera, depth as the image.
         let f = dataset.load_frame(i, true)?;
@@ -188,11 +263,32 @@ pub fn run_dataset(
             }
             None => None,
         };
+        let mask = match masks
+            .as_ref()
+            .and_then(|m| m.at(f.stamp, MASK_MAX_DIFFERENCE))
+        {
+            Some(p) => {
+                let m = crate::image::load_gray(p)?;
+                if (m.width, m.height) != (f.gray.width, f.gray.height) {
+                    return Err(Error::data(format!(
+                        "{}: the mask is {}x{}, expected the image's {}x{}",
+                        p.display(),
+                        m.width,
+                        m.height,
+                        f.gray.width,
+                        f.gray.height
+                    )));
+                }
+                Some(m.data)
+            }
+            None => None,
+        };
         Ok(HostFrame {
             stamp: f.stamp,
             gray: f.gray.data,
             depth,
             depth_units_per_metre: 1000,
+            mask,
         })
     };
     let place =
@@ -202,8 +298,10 @@ pub fn run_dataset(
         name: &name,
         load: &mut load,
         place: &place,
+        mask_prior: options.mask_prior,
+        keep_points: options.keep_points,
     };
-    let tracked = track_frames(camera, TrackerConfig::new(w, h), n, source, progress)?;
+    let tracked = track_frames(camera, options.tracker_config(w, h), n, source, progress)?;
     let Tracked {
         frames,
         trajectory,
@@ -242,6 +340,36 @@ pub fn run_dataset(
     })
 }
 
+/// Writes the rejection's record of every frame of `summary` to `path` as CSV: `frame,
+/// landmark, x, y, score, fate, on_mask` (score 0 to 1; fate kept, prior, voting or epipolar;
+/// on_mask 1, 0, or empty without a mask).
+pub fn write_points(summary: &RunSummary, path: &Path) -> Result<PathBuf> {
+    let mut csv = String::from("frame,landmark,x,y,score,fate,on_mask\n");
+    for f in &summary.frames {
+        for (p, on) in &f.points {
+            let [x, y] = p.pixel.to_f32();
+            let fate = match p.fate {
+                slam_core::tracking::Fate::Kept => "kept",
+                slam_core::tracking::Fate::Prior => "prior",
+                slam_core::tracking::Fate::Voting => "voting",
+                slam_core::tracking::Fate::Epipolar => "epipolar",
+            };
+            let on = on.map_or(String::new(), |b| u8::from(b).to_string());
+            let _ = writeln!(
+                csv,
+                "{},{},{x:.2},{y:.2},{:.3},{fate},{on}",
+                f.index,
+                p.landmark,
+                p.score.to_num::<f32>()
+            );
+        }
+    }
+    let mut staged = Staged::new();
+    staged.write(path, csv.as_bytes())?;
+    let mut files = staged.commit()?;
+    Ok(files.pop().unwrap_or_else(|| path.to_path_buf()))
+}
+
 /// The files a run writes into its output folder.
 pub const RUN_FILES: [&str; 3] = ["trajectory.txt", "keyframes.txt", "stats.csv"];
 
@@ -260,14 +388,23 @@ pub fn write_outputs(summary: &RunSummary, out: &Path) -> Result<Vec<PathBuf>> {
     staged.write(&traj, summary.trajectory.to_tum_string().as_bytes())?;
     staged.write(&kf, summary.keyframes.to_tum_string().as_bytes())?;
     let mut csv = String::from(
-        "frame,stamp,state,keyframe,detected,to_track,tracked,after_orientation,after_homography,pnp_inliers,pyramid_ms,flow_ms,cull_ms,pnp_ms,keyframe_ms,total_ms\n",
+        "frame,stamp,state,keyframe,detected,to_track,tracked,after_orientation,after_prior,after_voting,after_epipolar,after_homography,pnp_inliers,fundamental_iterations,on_mask,removed,removed_on_mask,pyramid_ms,flow_ms,cull_ms,voting_ms,ransac_ms,pnp_ms,keyframe_ms,total_ms\n",
     );
     for f in &summary.frames {
         let (c, t) = (&f.output.counts, &f.output.times);
         let ms = |ns: u64| ns as f64 * 1e-6;
+        // Empty without a mask.
+        let (on_mask, removed, removed_on_mask) = match &f.rejection {
+            Some(r) => (
+                r.on_mask.to_string(),
+                r.removed.to_string(),
+                r.removed_on_mask.to_string(),
+            ),
+            None => Default::default(),
+        };
         let _ = writeln!(
             csv,
-            "{},{:.6},{:?},{},{},{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
+            "{},{:.6},{:?},{},{},{},{},{},{},{},{},{},{},{},{on_mask},{removed},{removed_on_mask},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
             f.index,
             f.stamp,
             f.output.state,
@@ -276,11 +413,17 @@ pub fn write_outputs(summary: &RunSummary, out: &Path) -> Result<Vec<PathBuf>> {
             c.to_track,
             c.tracked,
             c.after_orientation,
+            c.after_prior,
+            c.after_voting,
+            c.after_epipolar,
             c.after_homography,
             c.pnp_inliers,
+            c.fundamental_iterations,
             ms(t.pyramid_ns),
             ms(t.flow_ns),
             ms(t.cull_ns),
+            ms(t.voting_ns),
+            ms(t.ransac_ns),
             ms(t.pnp_ns),
             ms(t.keyframe_ns),
             f.seconds * 1e3
@@ -291,6 +434,9 @@ pub fn write_outputs(summary: &RunSummary, out: &Path) -> Result<Vec<PathBuf>> {
     created.keep();
     Ok(files)
 }
+
+/// Largest time difference between a frame and its mask, seconds.
+pub const MASK_MAX_DIFFERENCE: f64 = 0.005;
 
 /// One frame for [`track_frames`]: gray pixels and depth, row-major, of the tracker's size.
 #[derive(Debug, Clone)]
@@ -303,6 +449,8 @@ pub struct HostFrame {
     pub depth: Option<Vec<u16>>,
     /// Depth values per metre (1000 for millimetres, 5000 for TUM's PNGs).
     pub depth_units_per_metre: u16,
+    /// The mask of moving objects (`width * height`, non-zero where one is seen), when known.
+    pub mask: Option<Vec<u8>>,
 }
 
 /// What [`track_frames`] gives back.
@@ -324,6 +472,10 @@ pub struct FrameSource<'a> {
     pub load: &'a mut dyn FnMut(usize) -> Result<HostFrame>,
     /// Names frame `i`, at `stamp`, for its errors.
     pub place: &'a dyn Fn(usize, f64) -> String,
+    /// Give the tracker each frame's mask as its dynamic prior (frames without one get none).
+    pub mask_prior: bool,
+    /// Keep the rejection's record of every frame ([`FrameRecord::points`]).
+    pub keep_points: bool,
 }
 
 /// Runs the host tracker (configured by `cfg`, whose size the frames must have) over `n`
@@ -335,7 +487,13 @@ pub fn track_frames(
     source: FrameSource<'_>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Tracked> {
-    let FrameSource { name, load, place } = source;
+    let FrameSource {
+        name,
+        load,
+        place,
+        mask_prior,
+        keep_points,
+    } = source;
     let (w, h) = (cfg.width, cfg.height);
     let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(w, h, &cfg.pyramid)];
     let mut resources = Box::new(HostResources::with_pixels(pixels));
@@ -357,11 +515,42 @@ pub fn track_frames(
             ),
             None => None,
         };
+        let mask = match &f.mask {
+            Some(m) => Some(MaskPrior::new(m, w, h).ok_or_else(|| {
+                Error::data(format!(
+                    "{}: the mask has {} pixels, expected {w}x{h}",
+                    where_(),
+                    m.len()
+                ))
+            })?),
+            None => None,
+        };
+        let frame = Frame::new(img, depth);
         let t0 = Instant::now();
-        let out = tracker
-            .process(&Frame::new(img, depth), &mut clock)
-            .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
+        let out = match mask.as_ref().filter(|_| mask_prior) {
+            Some(prior) => tracker.process_with_prior(&frame, prior, &mut clock),
+            None => tracker.process(&frame, &mut clock),
+        }
+        .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
         let seconds = t0.elapsed().as_secs_f64();
+        let rejection = f
+            .mask
+            .as_ref()
+            .map(|m| RejectionTally::from_record(tracker.dynamic_record(), m, w));
+        let points = if keep_points {
+            tracker
+                .dynamic_record()
+                .iter()
+                .map(|p| {
+                    (
+                        *p,
+                        f.mask.as_ref().map(|m| crate::rejection::on_mask(p, m, w)),
+                    )
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
         if let Some(p) = &out.world_from_camera {
             let pose = StampedPose {
                 stamp: f.stamp,
@@ -377,6 +566,8 @@ pub fn track_frames(
             stamp: f.stamp,
             output: out,
             seconds,
+            rejection,
+            points,
         });
         progress(i + 1, n);
     }

@@ -173,6 +173,7 @@ pub fn run_case(case: &SweepCase, cfg: &TrackerConfig) -> Result<CaseResult> {
             gray: to_gray(&f.rgb, 3),
             depth: Some(f.depth),
             depth_units_per_metre: units,
+            mask: Some(f.mask),
         })
     };
     let place = |k: usize, stamp: f64| format!("{name} frame {} (t = {stamp:.6})", indices[k]);
@@ -180,6 +181,8 @@ pub fn run_case(case: &SweepCase, cfg: &TrackerConfig) -> Result<CaseResult> {
         name: &name,
         load: &mut load,
         place: &place,
+        mask_prior: false,
+        keep_points: false,
     };
     let tracked = track_frames(camera, cfg, indices.len(), source, &mut |_, _| {})?;
     let gt = ground_truth(&synth, &indices);

@@ -4,12 +4,13 @@
 //!
 //! ```text
 //! frame=3 state=Tracking keyframe=0 pose=t:0.0123457,-0.0010000,0.2000000;r:0.0010000,... \
-//!   counts=0,180,176,175,175,170 sums=0x1234abcd,0x...,0x...
+//!   counts=0,180,176,175,175,173,172,172,170 sums=0x1234abcd,0x...,0x...
 //! ```
 //!
 //! `pose` is the camera-to-world translation in metres and rotation vector in radians (7
 //! decimals), or `none` when the frame has no pose; `counts` are [`StageCounts`] in field
-//! order (detected, to_track, tracked, after_orientation, after_homography, pnp_inliers);
+//! order (detected, to_track, tracked, after_orientation, after_prior, after_voting,
+//! after_epipolar, after_homography, pnp_inliers);
 //! `sums` are [`FrameChecksums`] (pyramid, keypoints, tracked).
 
 use core::fmt;
@@ -57,13 +58,17 @@ impl fmt::Display for FrameReport<'_> {
             to_track,
             tracked,
             after_orientation,
+            after_prior,
+            after_voting,
+            after_epipolar,
+            fundamental_iterations: _,
             after_homography,
             pnp_inliers,
         } = o.counts;
         let c = self.checksums;
         write!(
             f,
-            " counts={detected},{to_track},{tracked},{after_orientation},{after_homography},{pnp_inliers} sums=0x{:08x},0x{:08x},0x{:08x}",
+            " counts={detected},{to_track},{tracked},{after_orientation},{after_prior},{after_voting},{after_epipolar},{after_homography},{pnp_inliers} sums=0x{:08x},0x{:08x},0x{:08x}",
             c.pyramid, c.keypoints, c.tracked
         )
     }

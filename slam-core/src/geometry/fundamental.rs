@@ -15,7 +15,8 @@
 use nalgebra::{Matrix3, SMatrix, SymmetricEigen, Vector3};
 
 use crate::geometry::point::Point2;
-use crate::geometry::ransac::{hartley_normaliser, ransac_loop};
+use crate::geometry::random::XorShift32;
+use crate::geometry::ransac::{hartley_normaliser, ransac_loop, ransac_loop_sampled, RansacRun};
 use crate::geometry::RansacConfig;
 use crate::Error;
 
@@ -33,6 +34,16 @@ impl Fundamental {
         let e = y.dot(&fx);
         let d = fx.x * fx.x + fx.y * fx.y + fty.x * fty.x + fty.y * fty.y;
         (d > 1e-20 && d.is_finite()).then(|| nalgebra::ComplexField::sqrt(e * e / d))
+    }
+
+    /// Distance of `b` (second image) from the epipolar line `F a` of `a` (first image), in
+    /// pixels: `|b^T F a| / sqrt(l_x^2 + l_y^2)` with `l = F a` (`None` when the line is
+    /// undefined).
+    pub fn epipolar_distance(&self, a: (f32, f32), b: (f32, f32)) -> Option<f32> {
+        let l = self.0 * Vector3::new(a.0, a.1, 1.0);
+        let d = l.x * l.x + l.y * l.y;
+        let e = b.0 * l.x + b.1 * l.y + l.z;
+        (d > 1e-20 && d.is_finite()).then(|| e.abs() / nalgebra::ComplexField::sqrt(d))
     }
 }
 
@@ -134,6 +145,8 @@ fn xy(p: &Point2) -> (f32, f32) {
     (x, y)
 }
 
+/// Marks in `mask` the correspondences whose Sampson distance under `f` is below `t` pixels;
+/// returns how many.
 fn score(f: &Fundamental, src: &[Point2], dst: &[Point2], t: f32, mask: &mut [bool]) -> usize {
     let mut n = 0;
     for ((a, b), m) in src.iter().zip(dst).zip(mask.iter_mut()) {
@@ -168,6 +181,44 @@ pub fn ransac_fundamental(
     Ok(ransac_loop(
         n,
         cfg,
+        |idx: &[usize; 8]| fit_eight_point(src, dst, |i| idx.contains(&i)),
+        |f: &Fundamental, mask: &mut [bool]| score(f, src, dst, t, mask),
+        |mask: &[bool]| fit_eight_point(src, dst, |i| mask.get(i).copied().unwrap_or(false)),
+        inliers,
+    ))
+}
+
+/// RANSAC fundamental matrix as [`ransac_fundamental`], with the 8-point samples drawn by
+/// `sample` (for example one point from each cell of an image grid) and the adaptive number
+/// of samples set by `inlier_ratio`, the inlier ratio of the population `sample` draws from,
+/// given a hypothesis's inlier count over all points and its mask. Every point is scored.
+/// Returns the refitted model, its inliers (marked in `inliers`) and the samples drawn;
+/// `Ok(None)` with fewer than 8 points or no model. Fails when `dst` or `inliers` is shorter
+/// than `src`.
+pub fn ransac_fundamental_sampled(
+    src: &[Point2],
+    dst: &[Point2],
+    cfg: &RansacConfig,
+    sample: impl FnMut(&mut XorShift32) -> Option<[usize; 8]>,
+    inlier_ratio: impl Fn(usize, &[bool]) -> f32,
+    inliers: &mut [bool],
+) -> Result<Option<RansacRun<Fundamental>>, Error> {
+    let n = src.len();
+    if dst.len() < n || inliers.len() < n {
+        return Err(Error::BadParameter(
+            "ransac_fundamental_sampled: dst or inliers shorter than src",
+        ));
+    }
+    let inliers = &mut inliers[..n];
+    inliers.fill(false);
+    if n < 8 {
+        return Ok(None);
+    }
+    let t = cfg.threshold_px;
+    Ok(ransac_loop_sampled(
+        cfg,
+        sample,
+        inlier_ratio,
         |idx: &[usize; 8]| fit_eight_point(src, dst, |i| idx.contains(&i)),
         |f: &Fundamental, mask: &mut [bool]| score(f, src, dst, t, mask),
         |mask: &[bool]| fit_eight_point(src, dst, |i| mask.get(i).copied().unwrap_or(false)),

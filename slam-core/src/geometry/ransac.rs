@@ -85,11 +85,41 @@ pub fn hartley_normaliser(
 pub fn ransac_loop<M: Copy, const K: usize>(
     n: usize,
     cfg: &RansacConfig,
+    hypothesis: impl FnMut(&[usize; K]) -> Option<M>,
+    score: impl FnMut(&M, &mut [bool]) -> usize,
+    refit: impl Fn(&[bool]) -> Option<M>,
+    inliers: &mut [bool],
+) -> Option<(M, usize)> {
+    let sampler = |rng: &mut XorShift32| sample_distinct::<K>(rng, n);
+    let ratio = |count: usize, _: &[bool]| count as f32 / n as f32;
+    ransac_loop_sampled(cfg, sampler, ratio, hypothesis, score, refit, inliers)
+        .map(|r| (r.model, r.inliers))
+}
+
+/// What [`ransac_loop_sampled`] found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RansacRun<M> {
+    /// The model refitted on the best hypothesis's inliers.
+    pub model: M,
+    /// Its inlier count.
+    pub inliers: usize,
+    /// Samples drawn.
+    pub iterations: u32,
+}
+
+/// The RANSAC loop of [`ransac_loop`] with the sampling left to the caller: `sample` draws
+/// the `K` indices of one hypothesis from the seeded generator (`None` skips the draw), and
+/// `inlier_ratio` gives, from a hypothesis's inlier count and mask, the inlier ratio of the
+/// population `sample` draws from, which sets the adaptive number of samples.
+pub fn ransac_loop_sampled<M: Copy, const K: usize>(
+    cfg: &RansacConfig,
+    mut sample: impl FnMut(&mut XorShift32) -> Option<[usize; K]>,
+    inlier_ratio: impl Fn(usize, &[bool]) -> f32,
     mut hypothesis: impl FnMut(&[usize; K]) -> Option<M>,
     mut score: impl FnMut(&M, &mut [bool]) -> usize,
     refit: impl Fn(&[bool]) -> Option<M>,
     inliers: &mut [bool],
-) -> Option<(M, usize)> {
+) -> Option<RansacRun<M>> {
     let mut rng = XorShift32::new(cfg.seed);
     let sample_size = u32::try_from(K).unwrap_or(u32::MAX);
     let mut best: Option<(M, usize)> = None;
@@ -97,7 +127,7 @@ pub fn ransac_loop<M: Copy, const K: usize>(
     let mut it = 0;
     while it < needed.min(cfg.max_iterations) {
         it += 1;
-        let Some(idx) = sample_distinct::<K>(&mut rng, n) else {
+        let Some(idx) = sample(&mut rng) else {
             continue;
         };
         let Some(model) = hypothesis(&idx) else {
@@ -107,7 +137,7 @@ pub fn ransac_loop<M: Copy, const K: usize>(
         if count > best.map_or(0, |(_, c)| c) {
             best = Some((model, count));
             needed = needed_iterations(
-                count as f32 / n as f32,
+                inlier_ratio(count, inliers),
                 sample_size,
                 cfg.confidence,
                 cfg.max_iterations,
@@ -118,7 +148,11 @@ pub fn ransac_loop<M: Copy, const K: usize>(
     score(&model, inliers);
     let refit = refit(inliers).unwrap_or(model);
     let count = score(&refit, inliers);
-    Some((refit, count))
+    Some(RansacRun {
+        model: refit,
+        inliers: count,
+        iterations: it,
+    })
 }
 
 #[cfg(test)]

@@ -5,6 +5,7 @@ use crate::features::matcher::MatchConfig;
 use crate::geometry::pnp::PnpConfig;
 use crate::geometry::RansacConfig;
 use crate::tracking::cull::DEFAULT_MAX_ANGLE_CHANGE_DEG;
+use crate::tracking::dynamic::DynamicRejectionConfig;
 use crate::tracking::keyframe::KeyframePolicy;
 use crate::tracking::plausibility::PlausibilityConfig;
 
@@ -40,6 +41,9 @@ pub struct TrackerConfig {
     /// Orientation culling: the largest change of a point's intensity-centroid angle since
     /// its keyframe, degrees, wrapped at +-180. Default 60 (the first seed study's rule).
     pub max_angle_change_deg: f32,
+    /// Dynamic-point rejection between orientation culling and the gate (default
+    /// [`DynamicRejectionConfig::default`]: on).
+    pub dynamic: DynamicRejectionConfig,
     /// Geometric gate (default: RANSAC homography with an 8 px threshold, loose, since a
     /// homography fits a 3-D scene under translation only approximately; see
     /// `docs/decisions.md`).
@@ -71,6 +75,7 @@ impl TrackerConfig {
             extractor: ExtractorConfig::default(),
             lk: LkConfig::default(),
             max_angle_change_deg: DEFAULT_MAX_ANGLE_CHANGE_DEG,
+            dynamic: DynamicRejectionConfig::default(),
             gate: GeometricGate::Homography(RansacConfig {
                 threshold_px: 8.0,
                 ..RansacConfig::default()

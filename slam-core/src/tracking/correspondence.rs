@@ -9,6 +9,7 @@
 //! order. The columns are stored side by side (one array each), so that a stage hands the
 //! geometry contiguous slices without copying.
 
+use fixed::types::U0F8;
 use heapless::Vec;
 
 use crate::flow::TrackedPoint;
@@ -29,6 +30,9 @@ pub struct CorrespondenceSet<const N: usize> {
     predicted_px: Vec<Point2, N>,
     /// The status: whether the point has passed every stage of this frame so far.
     passed: Vec<bool, N>,
+    /// Its dynamic score this frame (the prior's or the triangle voting's, 255 bits = surely
+    /// moving; 0 until the dynamic-point rejection has run).
+    dynamic: Vec<U0F8, N>,
     /// The flow's result for every point given to it, before any was dropped, from the last
     /// frame that ran the flow.
     flow: Vec<TrackedPoint, N>,
@@ -50,6 +54,7 @@ impl<const N: usize> CorrespondenceSet<N> {
             current_px: Vec::new(),
             predicted_px: Vec::new(),
             passed: Vec::new(),
+            dynamic: Vec::new(),
             flow: Vec::new(),
         }
     }
@@ -73,6 +78,7 @@ impl<const N: usize> CorrespondenceSet<N> {
         self.current_px.clear();
         self.predicted_px.clear();
         self.passed.clear();
+        self.dynamic.clear();
     }
 
     /// Adds a point with index `landmark` in its keyframe, seen at `keyframe_px` there and at
@@ -95,6 +101,7 @@ impl<const N: usize> CorrespondenceSet<N> {
         let _ = self.current_px.push(current_px);
         let _ = self.predicted_px.push(current_px);
         let _ = self.passed.push(true);
+        let _ = self.dynamic.push(U0F8::ZERO);
         true
     }
 
@@ -126,6 +133,12 @@ impl<const N: usize> CorrespondenceSet<N> {
     /// The status of each point: whether it has passed the stages of this frame so far.
     pub fn status(&self) -> &[bool] {
         &self.passed
+    }
+
+    /// The dynamic score of each point this frame (255 bits = surely moving), from the
+    /// dynamic-point rejection (0 before it has run, or when it is off).
+    pub fn dynamic_scores(&self) -> &[U0F8] {
+        &self.dynamic
     }
 
     /// The flow's result for every point given to it in the last frame that ran the flow, in
@@ -175,7 +188,23 @@ impl<const N: usize> CorrespondenceSet<N> {
                 keyframe_px: &self.keyframe_px,
                 world: &self.world,
                 current_px: &self.current_px,
+                predicted_px: &self.predicted_px,
             },
+            &mut self.passed,
+        )
+    }
+
+    /// The columns a stage reads, with the statuses and the dynamic scores it writes.
+    pub(crate) fn columns_scores_mut(&mut self) -> (Columns<'_>, &mut [U0F8], &mut [bool]) {
+        (
+            Columns {
+                landmark: &self.landmark,
+                keyframe_px: &self.keyframe_px,
+                world: &self.world,
+                current_px: &self.current_px,
+                predicted_px: &self.predicted_px,
+            },
+            &mut self.dynamic,
             &mut self.passed,
         )
     }
@@ -193,6 +222,7 @@ impl<const N: usize> CorrespondenceSet<N> {
                     move_row(&mut self.current_px, i, kept);
                     move_row(&mut self.predicted_px, i, kept);
                     move_row(&mut self.passed, i, kept);
+                    move_row(&mut self.dynamic, i, kept);
                 }
                 kept += 1;
             }
@@ -203,6 +233,7 @@ impl<const N: usize> CorrespondenceSet<N> {
         self.current_px.truncate(kept);
         self.predicted_px.truncate(kept);
         self.passed.truncate(kept);
+        self.dynamic.truncate(kept);
         kept
     }
 }
@@ -218,6 +249,8 @@ pub(crate) struct Columns<'a> {
     pub world: &'a [[f32; 3]],
     /// Where each point is now.
     pub current_px: &'a [Point2],
+    /// Where the motion model predicted each point.
+    pub predicted_px: &'a [Point2],
 }
 
 /// Copies element `from` of `v` to `to` (`to < from`; both in range by the caller's loop).

@@ -21,6 +21,7 @@ use crate::geometry::se3::Pose;
 use crate::geometry::Point2;
 use crate::image::{DepthView, FrameAccess, Pyramid};
 use crate::tracking::correspondence::CorrespondenceSet;
+use crate::tracking::dynamic::DynamicCells;
 
 /// A keyframe point: where it is in the world and how it looked.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,6 +37,9 @@ pub struct MapPoint {
     pub level: u8,
     /// Rotated BRIEF descriptor.
     pub descriptor: Descriptor,
+    /// Whether it was found on a moving object since (by the dynamic prior or the triangle
+    /// voting): it is no longer tracked, nor matched for relocalisation.
+    pub moving: bool,
 }
 
 /// A keyframe: its pose and points.
@@ -106,6 +110,15 @@ impl<const N: usize, const K: usize> Keyframes<N, K> {
     /// The newest keyframe.
     pub fn newest(&self) -> Option<&Keyframe<N>> {
         self.slot(self.len.checked_sub(1)?)
+    }
+
+    /// The newest keyframe, to change.
+    pub fn newest_mut(&mut self) -> Option<&mut Keyframe<N>> {
+        let i = self
+            .head
+            .checked_add(self.len.checked_sub(1)?)?
+            .checked_rem(K)?;
+        self.slots.get_mut(i)
     }
 
     /// A cleared slot for a new keyframe: a free one, or the oldest's when all `K` are held
@@ -204,7 +217,8 @@ impl KeyframePolicy {
 }
 
 /// Whether the camera at `camera_from_world`, with `tracked` points still tracked, needs a new
-/// keyframe after `newest` (always, when there is none).
+/// keyframe after `newest` (always, when there is none). The tracked fraction is of the
+/// keyframe's points not found moving.
 pub fn need_new_keyframe<const N: usize>(
     policy: &KeyframePolicy,
     newest: Option<&Keyframe<N>>,
@@ -217,7 +231,9 @@ pub fn need_new_keyframe<const N: usize>(
     // Motion of the current camera relative to the keyframe camera.
     let rel = camera_from_world.compose(&kf.world_from_camera);
     let t = rel.translation;
-    let reason = policy.decide([t.x, t.y, t.z], rel.euler_zyx(), tracked, kf.points.len());
+    // Points found moving since are not expected to be tracked.
+    let reference = kf.points.iter().filter(|p| !p.moving).count();
+    let reason = policy.decide([t.x, t.y, t.z], rel.euler_zyx(), tracked, reference);
     reason != KeyframeReason::NotNeeded
 }
 
@@ -242,11 +258,13 @@ pub struct KeyframeSource<'a, 'p, F: FrameAccess> {
     pub depth_range_m: (f32, f32),
     /// Fewest usable keypoints for a keyframe.
     pub min_points: usize,
+    /// The image cells where a moving object was seen: no keypoint there becomes a point.
+    pub excluded: &'a DynamicCells,
 }
 
 /// Makes a keyframe from `src` into `keyframes` (retiring the oldest when all are held) and
-/// starts `set` on its points. A keypoint becomes a point when its depth is in range and its
-/// descriptor pattern fits in its level. Returns false, changing nothing, when fewer than
+/// starts `set` on its points. A keypoint becomes a point when its depth is in range, its
+/// descriptor pattern fits in its level and `src.excluded` does not exclude it. Returns false, changing nothing, when fewer than
 /// `src.min_points` keypoints are usable. `usable` is scratch for one flag per keypoint (the
 /// keypoints beyond its capacity are not used).
 pub fn create_keyframe<F: FrameAccess, const N: usize, const K: usize>(
@@ -265,7 +283,8 @@ pub fn create_keyframe<F: FrameAccess, const N: usize, const K: usize>(
             .depth
             .metres_at(px, py)
             .is_some_and(|z| z >= near && z <= far)
-            && keypoint_describable(src.pyramid, k);
+            && keypoint_describable(src.pyramid, k)
+            && !src.excluded.contains(&Point2::new(k.x, k.y));
         // At most N keypoints (take(N)), so the push fits.
         let _ = usable.push(ok);
     }
@@ -292,6 +311,7 @@ pub fn create_keyframe<F: FrameAccess, const N: usize, const K: usize>(
             angle: k.angle,
             level: k.level,
             descriptor,
+            moving: false,
         };
         // The keyframe holds N points, one per usable keypoint.
         if kf.points.push(point).is_err() {
@@ -302,14 +322,19 @@ pub fn create_keyframe<F: FrameAccess, const N: usize, const K: usize>(
     true
 }
 
-/// Starts `set` (cleared first) on every point of `keyframe`, each at its keyframe pixel: the
-/// points to track into the frame after the keyframe's.
+/// Starts `set` (cleared first) on every point of `keyframe` not found moving, each at its
+/// keyframe pixel: the points to track into the frame after the keyframe's.
 pub fn track_keyframe_points<const N: usize>(
     keyframe: &Keyframe<N>,
     set: &mut CorrespondenceSet<N>,
 ) {
     set.clear();
-    for (i, mp) in keyframe.points.iter().enumerate() {
+    for (i, mp) in keyframe
+        .points
+        .iter()
+        .enumerate()
+        .filter(|(_, mp)| !mp.moving)
+    {
         // Indices below N <= u16::MAX (checked when the tracker is made); the set holds N.
         let Ok(index) = u16::try_from(i) else {
             break;

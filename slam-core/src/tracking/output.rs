@@ -42,6 +42,15 @@ pub struct StageCounts {
     pub tracked: usize,
     /// Points left after orientation culling.
     pub after_orientation: usize,
+    /// Points left after the dynamic prior (as many as after orientation culling when the
+    /// dynamic-point rejection is off).
+    pub after_prior: usize,
+    /// Points left after the triangle voting.
+    pub after_voting: usize,
+    /// Points left after the epipolar filter.
+    pub after_epipolar: usize,
+    /// Samples drawn by the RANSAC on the fundamental matrix (0 when it did not run).
+    pub fundamental_iterations: u32,
     /// Points left after the geometric gate (homography or fundamental matrix).
     pub after_homography: usize,
     /// PnP inliers.
@@ -59,6 +68,11 @@ pub struct StageTimes {
     pub flow_ns: u64,
     /// Orientation culling and the geometric gate.
     pub cull_ns: u64,
+    /// Dynamic-point rejection: the prior and the triangle voting.
+    pub voting_ns: u64,
+    /// Dynamic-point rejection: the grid-guided RANSAC on the fundamental matrix and the
+    /// epipolar filter.
+    pub ransac_ns: u64,
     /// PnP.
     pub pnp_ns: u64,
     /// Keyframe creation, relocalisation, or the reference prior of a frame without a measured

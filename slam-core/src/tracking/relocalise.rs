@@ -38,7 +38,8 @@ pub fn describe_frame<F: FrameAccess, const N: usize>(
 
 /// Fills `set` (cleared first) with the matches of `descriptors` among `keyframe`'s points:
 /// for each descriptor, its best match by Hamming distance under `matching`'s threshold and
-/// ratio test, as a correspondence from the keyframe point to the descriptor's pixel.
+/// ratio test, as a correspondence from the keyframe point to the descriptor's pixel. A match
+/// to a point found moving is dropped.
 pub fn match_keyframe<const N: usize>(
     descriptors: &[FrameDescriptor],
     keyframe: &Keyframe<N>,
@@ -54,6 +55,9 @@ pub fn match_keyframe<const N: usize>(
         let (Some(mp), Ok(landmark)) = (keyframe.points.get(j), u16::try_from(j)) else {
             continue;
         };
+        if mp.moving {
+            continue;
+        }
         // At most one match per descriptor, and the set holds N: a full set ends the matching.
         if !set.push(landmark, mp.pixel, *pixel, mp.world) {
             break;

@@ -7,6 +7,7 @@ use crate::features::extractor::extractor_scratch_bytes;
 use crate::features::{Extractor, KeypointBuffer};
 use crate::image::{FrameAccess, Pyramid};
 use crate::tracking::correspondence::CorrespondenceSet;
+use crate::tracking::dynamic::DynamicState;
 use crate::tracking::keyframe::Keyframes;
 use crate::tracking::relocalise::FrameDescriptor;
 
@@ -40,6 +41,8 @@ pub(crate) struct TrackerBuffers<const N: usize, const K: usize, const C: usize>
     pub usable: Vec<bool, N>,
     /// Relocalisation: the frame's descriptors.
     pub descriptors: Vec<FrameDescriptor, N>,
+    /// Dynamic-point rejection: its scratch and what it did on the last frame.
+    pub dynamic: DynamicState<N>,
 }
 
 /// Every buffer of a tracker: its fixed-capacity state (`N` points per keyframe, `K`
@@ -85,6 +88,7 @@ impl<const N: usize, const K: usize, const C: usize, S: AsMut<[u8]>> TrackerReso
                 correspondences: CorrespondenceSet::new(),
                 usable: Vec::new(),
                 descriptors: Vec::new(),
+                dynamic: DynamicState::new(),
             },
             pixels,
         }

@@ -32,6 +32,9 @@ use crate::sensor::Clock;
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::correspondence::CorrespondenceSet;
 use crate::tracking::cull::{cull_by_orientation, max_angle_change};
+use crate::tracking::dynamic::{
+    remove_by_prior, remove_by_voting, remove_off_epipolar, DynamicPrior, NoPrior, PointFate,
+};
 use crate::tracking::flow::track_flow;
 use crate::tracking::gate::gate;
 use crate::tracking::keyframe::{create_keyframe, need_new_keyframe, Keyframe, KeyframeSource};
@@ -86,7 +89,18 @@ impl<'r, const N: usize, const K: usize, const C: usize> Tracker<'r, N, K, C, Co
         frame: &Frame<'_>,
         clock: &mut impl Clock,
     ) -> Result<FrameOutput, Error> {
-        self.process_with(frame.size(), frame.depth.as_ref(), clock, |p| {
+        self.process_with_prior(frame, &NoPrior, clock)
+    }
+
+    /// [`Tracker::process`] with a dynamic prior: the points and keypoints that `prior` marks
+    /// as moving are neither tracked nor made keyframe points.
+    pub fn process_with_prior(
+        &mut self,
+        frame: &Frame<'_>,
+        prior: &impl DynamicPrior,
+        clock: &mut impl Clock,
+    ) -> Result<FrameOutput, Error> {
+        self.process_with(frame.size(), frame.depth.as_ref(), prior, clock, |p| {
             p.rebuild(&frame.gray)
         })
     }
@@ -102,7 +116,18 @@ impl<'r, const N: usize, const K: usize, const C: usize> Tracker<'r, N, K, C, In
         frame: Frame<'r>,
         clock: &mut impl Clock,
     ) -> Result<FrameOutput, Error> {
-        self.process_with(frame.size(), frame.depth.as_ref(), clock, |p| {
+        self.process_with_prior(frame, &NoPrior, clock)
+    }
+
+    /// [`Tracker::process`] with a dynamic prior: the points and keypoints that `prior` marks
+    /// as moving are neither tracked nor made keyframe points.
+    pub fn process_with_prior(
+        &mut self,
+        frame: Frame<'r>,
+        prior: &impl DynamicPrior,
+        clock: &mut impl Clock,
+    ) -> Result<FrameOutput, Error> {
+        self.process_with(frame.size(), frame.depth.as_ref(), prior, clock, |p| {
             p.rebuild(frame.gray)
         })
     }
@@ -144,6 +169,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         buf.keyframes.clear();
         buf.correspondences.clear();
         buf.keypoints.clear();
+        buf.dynamic.clear();
         Ok(Self {
             cfg: config,
             camera,
@@ -189,11 +215,18 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         &self.buf.keypoints
     }
 
+    /// What the dynamic-point rejection did with each point of the last frame (empty when it
+    /// did not run).
+    pub fn dynamic_record(&self) -> &[PointFate] {
+        self.buf.dynamic.record()
+    }
+
     /// The body of `process`, with the pyramid rebuilt by `rebuild`.
     fn process_with(
         &mut self,
         size: (usize, usize),
         depth: Option<&DepthView<'_>>,
+        prior: &impl DynamicPrior,
         clock: &mut impl Clock,
         rebuild: impl FnOnce(&mut Pyramid<'r, F>) -> Result<(), Error>,
     ) -> Result<FrameOutput, Error> {
@@ -211,11 +244,14 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         let t1 = clock.now_ns();
         times.pyramid_ns = t1.saturating_sub(t0);
         self.frame = self.frame.wrapping_add(1);
+        self.buf
+            .dynamic
+            .begin_frame(self.cfg.width, self.cfg.height, &self.cfg.dynamic);
         let mut keyframe = false;
         let pose = match self.state {
             TrackingState::Initialising => {
                 let made = match depth {
-                    Some(d) => self.create_keyframe(d, Pose::IDENTITY, &mut counts),
+                    Some(d) => self.create_keyframe(d, Pose::IDENTITY, prior, &mut counts),
                     None => false,
                 };
                 times.keyframe_ns = clock.now_ns().saturating_sub(t1);
@@ -240,7 +276,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
                         self.motion = MotionModel::UNKNOWN;
                         self.state = TrackingState::Relocalised;
                         if let Some(d) = depth {
-                            keyframe = self.create_keyframe(d, cfw.inverse(), &mut counts);
+                            keyframe = self.create_keyframe(d, cfw.inverse(), prior, &mut counts);
                         }
                         Some(cfw)
                     }
@@ -251,6 +287,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
             TrackingState::Tracking | TrackingState::Relocalised | TrackingState::Lost => self
                 .track_frame(
                     depth,
+                    prior,
                     &mut counts,
                     &mut times,
                     &mut check,
@@ -278,13 +315,16 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
     fn track_frame(
         &mut self,
         depth: Option<&DepthView<'_>>,
+        prior: &impl DynamicPrior,
         counts: &mut StageCounts,
         times: &mut StageTimes,
         check: &mut PoseCheck,
         keyframe: &mut bool,
         clock: &mut impl Clock,
     ) -> Option<Pose> {
-        let Some(cfw) = self.track_with_motion_model(depth, counts, times, check, clock) else {
+        let tracked = self.track_with_motion_model(depth, prior, counts, times, check, clock);
+        self.mark_moving_points();
+        let Some(cfw) = tracked else {
             let refused = self.cfg.plausibility.enforce && check.failed.is_some();
             self.state = TrackingState::Lost;
             if refused && self.unposed < self.cfg.plausibility.max_unposed_frames {
@@ -310,7 +350,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
                 &self.camera_from_world,
                 counts.pnp_inliers,
             ) {
-                *keyframe = self.create_keyframe(d, cfw.inverse(), counts);
+                *keyframe = self.create_keyframe(d, cfw.inverse(), prior, counts);
             }
         }
         times.keyframe_ns = times
@@ -329,6 +369,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
     fn track_with_motion_model(
         &mut self,
         depth: Option<&DepthView<'_>>,
+        dynamic_prior: &impl DynamicPrior,
         counts: &mut StageCounts,
         times: &mut StageTimes,
         check: &mut PoseCheck,
@@ -359,15 +400,49 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
             max_angle_change(cfg.max_angle_change_deg),
             set,
         );
+        let t_voting = clock.now_ns();
+        let dynamic = &mut buf.dynamic;
+        if cfg.dynamic.enabled {
+            counts.after_prior = remove_by_prior(dynamic_prior, &cfg.dynamic, dynamic, set);
+            let t = keyframe.world_from_camera.translation;
+            remove_by_voting(
+                &cfg.dynamic,
+                depth,
+                &self.camera,
+                [t.x, t.y, t.z],
+                cfg.depth_range_m,
+                dynamic,
+                set,
+            );
+            counts.after_voting = set.len();
+            let t_ransac = clock.now_ns();
+            times.voting_ns = t_ransac.saturating_sub(t_voting);
+            let size = (cfg.width, cfg.height);
+            let f = remove_off_epipolar(&cfg.dynamic, size, dynamic, set);
+            counts.after_epipolar = set.len();
+            counts.fundamental_iterations = f.iterations;
+            dynamic.keep_rest(set);
+            times.ransac_ns = clock.now_ns().saturating_sub(t_ransac);
+        } else {
+            counts.after_prior = counts.after_orientation;
+            counts.after_voting = counts.after_orientation;
+            counts.after_epipolar = counts.after_orientation;
+        }
+        let t_gate = clock.now_ns();
         counts.after_homography = gate(&cfg.gate, set);
         let t2 = clock.now_ns();
-        times.cull_ns = t2.saturating_sub(t1);
+        times.cull_ns = t_voting
+            .saturating_sub(t1)
+            .saturating_add(t2.saturating_sub(t_gate));
         let result = solve_pose(set, &self.camera, Some(predicted), &cfg.pnp);
         times.pnp_ns = clock.now_ns().saturating_sub(t2);
         let r = result?;
         counts.pnp_inliers = r.inliers;
         if !pose_accepted(&r, cfg.min_inliers) {
             return None;
+        }
+        if cfg.dynamic.enabled {
+            buf.dynamic.mark_pose_outliers(set, &cfg.dynamic);
         }
         let input = CheckInput {
             previous: &self.camera_from_world,
@@ -430,10 +505,18 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         &mut self,
         depth: &DepthView<'_>,
         world_from_camera: Pose,
+        prior: &impl DynamicPrior,
         counts: &mut StageCounts,
     ) -> bool {
         counts.detected = self.detect();
         let buf = &mut *self.buf;
+        // The prior's moving keypoints join the cells where this frame saw moving points.
+        for k in buf.keypoints.iter() {
+            let p = crate::geometry::Point2::new(k.x, k.y);
+            if prior.probability_at(&p) >= self.cfg.dynamic.prior_threshold {
+                buf.dynamic.mark(&p);
+            }
+        }
         let src = KeyframeSource {
             frame: self.frame,
             keypoints: &buf.keypoints,
@@ -443,6 +526,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
             world_from_camera,
             depth_range_m: self.cfg.depth_range_m,
             min_points: self.cfg.min_inliers,
+            excluded: buf.dynamic.cells(),
         };
         create_keyframe(
             &src,
@@ -450,6 +534,20 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
             &mut buf.keyframes,
             &mut buf.correspondences,
         )
+    }
+
+    /// Marks the newest keyframe's points that the dynamic-point rejection found moving on
+    /// this frame, so that they are neither tracked from it again nor matched.
+    fn mark_moving_points(&mut self) {
+        let buf = &mut *self.buf;
+        let Some(kf) = buf.keyframes.newest_mut() else {
+            return;
+        };
+        for f in buf.dynamic.record().iter().filter(|f| f.fate.moving()) {
+            if let Some(mp) = kf.points.get_mut(usize::from(f.landmark)) {
+                mp.moving = true;
+            }
+        }
     }
 
     /// Detects and describes this frame's keypoints and relocalises against the keyframes.

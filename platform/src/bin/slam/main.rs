@@ -101,9 +101,42 @@ struct RunArgs {
     /// Process at most this many frames (N >= 1).
     #[arg(long, value_name = "N", value_parser = at_least_one)]
     frames: Option<usize>,
+    /// Dynamic-point rejection (prior, triangle voting, grid-guided RANSAC on F, epipolar
+    /// filter) between orientation culling and the gate.
+    #[arg(long, value_enum, value_name = "on|off", default_value_t = OnOff::On)]
+    dynamic_rejection: OnOff,
+    /// The dynamic prior given to the tracker: none, or the dataset's masks of moving objects
+    /// (mask.txt, as `slam synth` writes). Masks, when present, always measure the rejection.
+    #[arg(long, value_enum, default_value_t = PriorArg::None)]
+    dynamic_prior: PriorArg,
+    /// The geometric gate between the rejection and the pose (default: homography, 8 px).
+    #[arg(long, value_enum)]
+    gate: Option<sweep::GateArg>,
+    /// Also write every point the rejection saw, per frame, to this CSV file (frame,
+    /// landmark, x, y, score, fate, on_mask).
+    #[arg(long, value_name = "FILE.csv")]
+    dynamic_points: Option<PathBuf>,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
+}
+
+/// `--dynamic-rejection`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum OnOff {
+    /// On.
+    On,
+    /// Off.
+    Off,
+}
+
+/// `--dynamic-prior`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PriorArg {
+    /// No prior.
+    None,
+    /// The dataset's masks of moving objects.
+    Mask,
 }
 
 /// A count flag that must be at least 1 (`slam run --frames`, `slam map --frames`,
@@ -323,6 +356,7 @@ fn builtin_sequence() -> Result<PathBuf> {
 fn run(args: &RunArgs) -> Result<()> {
     use std::io::IsTerminal;
     let out_folders = platform::run::prepare_outputs(&args.out)?;
+    let points_folders = prepare_optional(args.dynamic_points.as_deref(), "--dynamic-points")?;
     let given =
         args.dataset.dir.is_some() || args.dataset.dataset.is_some() || args.dataset.tum.is_some();
     let (dataset, temp) = if given {
@@ -347,21 +381,39 @@ fn run(args: &RunArgs) -> Result<()> {
             indicatif::ProgressDrawTarget::hidden()
         },
     );
-    let summary = platform::run::run_dataset(&dataset, args.frames, &mut |i, _| {
-        bar.set_position(i as u64)
-    })?;
+    let options = platform::run::RunOptions {
+        max_frames: args.frames,
+        dynamic_rejection: args.dynamic_rejection == OnOff::On,
+        gate: args.gate.map(|g| g.gate()),
+        mask_prior: args.dynamic_prior == PriorArg::Mask,
+        keep_points: args.dynamic_points.is_some(),
+    };
+    let summary =
+        platform::run::run_dataset(&dataset, &options, &mut |i, _| bar.set_position(i as u64))?;
     bar.finish_and_clear();
     for w in &summary.warnings {
         eprintln!("warning: {w}");
     }
-    let files = platform::run::write_outputs(&summary, &args.out)?;
+    let mut files = platform::run::write_outputs(&summary, &args.out)?;
+    if let Some(p) = &args.dynamic_points {
+        files.push(platform::run::write_points(&summary, p)?);
+    }
     out_folders.keep();
+    points_folders.keep();
     if let Some(dir) = temp {
         let _ = std::fs::remove_dir_all(dir);
     }
     let (median, p99) = summary.time_percentiles_ms();
     let n = summary.frames.len();
     let tracked = summary.trajectory.len();
+    // Points each stage of the rejection removed, over the frames tracked by flow.
+    let (mut by_prior, mut by_voting, mut by_epipolar) = (0usize, 0usize, 0usize);
+    for c in summary.frames.iter().map(|f| &f.output.counts) {
+        by_prior += c.after_orientation.saturating_sub(c.after_prior);
+        by_voting += c.after_prior.saturating_sub(c.after_voting);
+        by_epipolar += c.after_voting.saturating_sub(c.after_epipolar);
+    }
+    let rejection = summary.rejection();
     if args.json {
         let mut j = serde_json::json!({
             "dataset": dataset.root.display().to_string(),
@@ -370,8 +422,25 @@ fn run(args: &RunArgs) -> Result<()> {
             "lost": summary.lost(),
             "keyframes": summary.keyframes.len(),
             "time_per_frame_ms": { "median": median, "p99": p99 },
+            "dynamic_rejection": {
+                "enabled": options.dynamic_rejection,
+                "removed": { "prior": by_prior, "voting": by_voting, "epipolar": by_epipolar },
+            },
             "outputs": files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
         });
+        if let Some(t) = &rejection {
+            j["dynamic_rejection"]["against_masks"] = serde_json::json!({
+                "frames": t.frames,
+                "points": t.points,
+                "on_mask": t.on_mask,
+                "removed": t.removed,
+                "removed_on_mask": t.removed_on_mask,
+                "precision": t.precision(),
+                "recall": t.recall(),
+                "voting_precision": t.voting_precision(),
+                "voting_recall": t.voting_recall(),
+            });
+        }
         if let Some(r) = &summary.report {
             j["ate_m"] = serde_json::json!({ "rmse": r.ate.stats.rmse, "mean": r.ate.stats.mean, "median": r.ate.stats.median, "max": r.ate.stats.max, "pairs": r.ate.stats.count });
             j["rpe"] = serde_json::json!({ "trans_rmse_m": r.rpe.trans.rmse, "rot_rmse_deg": r.rpe.rot.rmse.to_degrees() });
@@ -384,6 +453,26 @@ fn run(args: &RunArgs) -> Result<()> {
             summary.lost(),
             summary.keyframes.len()
         );
+        if options.dynamic_rejection {
+            s += &format!(
+                "dynamic points    removed {by_prior} by the prior, {by_voting} by voting, {by_epipolar} by the epipolar filter\n"
+            );
+        } else {
+            s += "dynamic points    rejection off\n";
+        }
+        if let Some(t) = &rejection {
+            let pct = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:.1}%", 100.0 * v));
+            s += &format!(
+                "against masks     precision {}, recall {} ({} of {} points on moving objects removed, {} removed in all; voting alone: precision {}, recall {})\n",
+                pct(t.precision()),
+                pct(t.recall()),
+                t.removed_on_mask,
+                t.on_mask,
+                t.removed,
+                pct(t.voting_precision()),
+                pct(t.voting_recall()),
+            );
+        }
         match &summary.report {
             Some(r) => {
                 s += &format!(

@@ -51,6 +51,10 @@ pub struct SynthArgs {
     /// Rendering threads (the output does not depend on it).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// Leave out the scene's moving objects (people, fans): the static twin of a dynamic
+    /// scene, with the same camera motion, to compare against.
+    #[arg(long)]
+    pub without_moving: bool,
     /// Print the scene file (of --preset or --scene) and exit, to copy and edit it.
     #[arg(long)]
     pub print_scene: bool,
@@ -69,7 +73,7 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         }
         return Ok(());
     }
-    let scene = match (&args.preset, &args.scene) {
+    let mut scene = match (&args.preset, &args.scene) {
         (Some(p), _) => Scene::preset(p)?,
         (None, Some(f)) => Scene::read(f)?,
         (None, None) => {
@@ -91,6 +95,10 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         .out
         .clone()
         .ok_or_else(|| Error::data("slam synth needs --out DIR"))?;
+    if args.without_moving {
+        scene.file.people.clear();
+        scene.file.fans.clear();
+    }
     let synth = Synthesizer::new(
         scene,
         args.width,
