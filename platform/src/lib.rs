@@ -5,7 +5,9 @@
 //! - [`image`]: PNG/JPEG decoding to 8-bit gray (OpenCV's BT.601 luma) and depth in metres.
 //! - [`trajectory`]: TUM trajectory files in and out.
 //! - [`eval`]: ATE (Horn/Umeyama, SE(3) or Sim(3)) and RPE as the TUM benchmark defines them,
-//!   drift per distance (RPD, KITTI style), consecutive-pose increments with jumps and gaps.
+//!   drift per distance over KITTI segments, RPD over consecutive poses (AGH Eq. 10),
+//!   consecutive-pose increments with jumps, gaps and pose jumps (AirSim study), and the frame
+//!   latency and stage shares of a `slam run` stats.csv (FPL, AGH Eq. 12).
 //! - [`export`]: the SVG plot of an evaluation (`slam eval --plot`), OctoMap `.bt` files and
 //!   PLY clouds (`slam map`).
 //! - [`mapping`]: `slam map`, the occupancy octree and dense cloud of a dataset; [`cloud`]:

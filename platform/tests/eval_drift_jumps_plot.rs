@@ -250,7 +250,9 @@ fn slam_eval_reports_the_flags_in_the_table_and_json() {
         "{out}"
     );
     assert!(
-        out.contains("RPD:") && out.contains("Consecutive poses: 99 pairs"),
+        out.contains("Drift per distance (KITTI segments):")
+            && out.contains("RPD (AGH Eq. 10): mean")
+            && out.contains("Consecutive poses: 99 pairs"),
         "{out}"
     );
     let flag_lines: Vec<&str> = out

@@ -1,4 +1,5 @@
-//! ATE, RPE, RPD and the consecutive-pose increments together, as `slam eval` prints them: a
+//! ATE, RPE, the two RPDs (KITTI segments, AGH Eq. 10) and the consecutive-pose increments
+//! (with the AirSim study's pose jumps) together, as `slam eval` prints them: a
 //! table for people, JSON for machines.
 
 use std::fmt;
@@ -9,6 +10,7 @@ use crate::error::Result;
 use crate::eval::ate::{ate, AteOptions, AteResult};
 use crate::eval::increments::{increments, Increment, IncrementOptions, IncrementsResult};
 use crate::eval::rpd::{rpd, RpdOptions, RpdResult};
+use crate::eval::rpd_consecutive::{rpd_consecutive, RpdConsecutiveOptions, RpdConsecutiveResult};
 use crate::eval::rpe::{rpe, DeltaUnit, RpeConvention, RpeOptions, RpeResult};
 use crate::eval::stats::Stats;
 use crate::trajectory::Trajectory;
@@ -27,6 +29,8 @@ pub struct EvalOptions {
     /// Consecutive-pose increment options; association and scale are taken from the ATE as for
     /// `rpd`.
     pub increments: IncrementOptions,
+    /// RPD (AGH Eq. 10) options; association and scale are taken from the ATE as for `rpd`.
+    pub rpd_consecutive: RpdConsecutiveOptions,
 }
 
 /// The ATE and RPE of one estimate.
@@ -42,8 +46,10 @@ pub struct EvalReport {
     pub ate: AteResult,
     /// Relative pose error.
     pub rpe: RpeResult,
-    /// Relative pose drift per distance travelled.
+    /// Relative pose drift per distance travelled over path segments (KITTI style).
     pub rpd: RpdResult,
+    /// RPD over consecutive poses, the AGH study's Eq. 10.
+    pub rpd_consecutive: RpdConsecutiveResult,
     /// Increments between consecutive estimated poses, with jumps and time gaps flagged.
     pub increments: IncrementsResult,
 }
@@ -62,7 +68,11 @@ pub fn evaluate(gt: &Trajectory, est: &Trajectory, options: &EvalOptions) -> Res
     used.increments.max_difference = options.ate.max_difference;
     used.increments.offset = options.ate.offset;
     used.increments.scale = ate_result.alignment.scale;
+    used.rpd_consecutive.max_difference = options.ate.max_difference;
+    used.rpd_consecutive.offset = options.ate.offset;
+    used.rpd_consecutive.scale = ate_result.alignment.scale;
     let rpd_result = rpd(gt, est, &used.rpd)?;
+    let rpd_consecutive_result = rpd_consecutive(gt, est, &used.rpd_consecutive)?;
     let increments_result = increments(Some(gt), est, &used.increments)?;
     Ok(EvalReport {
         options: used,
@@ -71,6 +81,7 @@ pub fn evaluate(gt: &Trajectory, est: &Trajectory, options: &EvalOptions) -> Res
         ate: ate_result,
         rpe: rpe_result,
         rpd: rpd_result,
+        rpd_consecutive: rpd_consecutive_result,
         increments: increments_result,
     })
 }
@@ -95,14 +106,16 @@ fn increment_json(r: &Increment) -> Value {
         "trans_m": r.trans, "rot_deg": r.rot * DEG,
         "trans_err_m": r.trans_err, "rot_err_deg": r.rot_err.map(|v| v * DEG),
         "jump": r.jump, "gap": r.gap,
+        "pose_jump": r.pose_jump, "pose_jump_flag": r.pose_jump_flag,
     })
 }
 
 fn rpd_json(r: &RpdResult) -> Value {
     json!({
-        "definition": "drift over ground-truth path segments of length D (KITTI odometry style): \
-            100 |trans(E)| / d [%] and angle(E) / d [deg/m], E = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j), \
-            j the first pose with path length d >= D from i; not checked against the seed's Eq. 10",
+        "definition": "drift per distance (KITTI segments): over ground-truth path segments of \
+            length D, 100 |trans(E)| / d [%] and angle(E) / d [deg/m], \
+            E = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j), j the first pose with path length d >= D from i; \
+            not the AGH study's Eq. 10 (that is rpd_consecutive)",
         "associated": r.associated,
         "path_length_m": r.path_length,
         "pairs": r.count(),
@@ -116,6 +129,20 @@ fn rpd_json(r: &RpdResult) -> Value {
             "trans_percent": opt_stats_json(&r.all_trans_percent, 1.0),
             "rot_deg_per_m": opt_stats_json(&r.all_rot_deg_per_m, 1.0),
         },
+    })
+}
+
+fn rpd_consecutive_json(r: &RpdConsecutiveResult) -> Value {
+    json!({
+        "definition": "RPD (AGH Eq. 10): mean over consecutive estimated poses i, i+1 that both \
+            associate of |trans((T_i^-1 T_i+1)^-1 (T*_i^-1 T*_i+1))| / d_i, d_i = \
+            |trans(T*_i^-1 T*_i+1)| the ground-truth step; steps with d_i < min_step_m are skipped",
+        "min_step_m": r.options.min_distance,
+        "scale": r.options.scale,
+        "steps": r.steps,
+        "skipped": r.skipped,
+        "ratio": opt_stats_json(&r.ratio, 1.0),
+        "step_err_m": opt_stats_json(&r.error_m, 1.0),
     })
 }
 
@@ -134,6 +161,14 @@ fn increments_json(r: &IncrementsResult) -> Value {
         "trans_err_m": opt_stats_json(&r.trans_err, 1.0),
         "rot_err_deg": opt_stats_json(&r.rot_err, DEG),
         "flagged": r.flagged().map(increment_json).collect::<Vec<_>>(),
+        "pose_jump": {
+            "definition": "pose jump (AirSim study metric): scale |p_k+1 - p_k| + \
+                min(|q_k+1 - q_k|, |q_k+1 + q_k|), quaternions as 4-vectors",
+            "threshold": o.pose_jump_threshold,
+            "flagged": r.pose_jumps,
+            "stats": stats_json(&r.pose_jump),
+            "flagged_pairs": r.pose_jumps_flagged().map(|x| x.index).collect::<Vec<_>>(),
+        },
     })
 }
 
@@ -168,6 +203,7 @@ impl EvalReport {
                 "rot_deg": stats_json(&self.rpe.rot.scaled(180.0 / std::f64::consts::PI)),
             },
             "rpd": rpd_json(&self.rpd),
+            "rpd_consecutive": rpd_consecutive_json(&self.rpd_consecutive),
             "increments": increments_json(&self.increments),
         })
     }
@@ -222,6 +258,8 @@ impl fmt::Display for EvalReport {
         writeln!(f)?;
         write_rpd(f, &self.rpd)?;
         writeln!(f)?;
+        write_rpd_consecutive(f, &self.rpd_consecutive)?;
+        writeln!(f)?;
         write_increments(f, &self.increments)
     }
 }
@@ -229,7 +267,7 @@ impl fmt::Display for EvalReport {
 fn write_rpd(f: &mut fmt::Formatter<'_>, r: &RpdResult) -> fmt::Result {
     writeln!(
         f,
-        "RPD: drift per distance travelled over ground-truth segments of D m (KITTI style), \
+        "Drift per distance (KITTI segments): over ground-truth path segments of D m, \
          path {:.3} m",
         r.path_length
     )?;
@@ -274,6 +312,30 @@ fn write_rpd(f: &mut fmt::Formatter<'_>, r: &RpdResult) -> fmt::Result {
     writeln!(f, "(trans and rot are means over the segments)")
 }
 
+fn write_rpd_consecutive(f: &mut fmt::Formatter<'_>, r: &RpdConsecutiveResult) -> fmt::Result {
+    let skipped = format!(
+        "{} skipped (ground-truth step < {} m)",
+        r.skipped, r.options.min_distance
+    );
+    match r.ratio {
+        Some(s) => writeln!(
+            f,
+            "RPD (AGH Eq. 10): mean {:.6} ({:.3} %), median {:.6}, max {:.6} over {} consecutive \
+             steps; {skipped}",
+            s.mean,
+            100.0 * s.mean,
+            s.median,
+            s.max,
+            s.count
+        ),
+        None => writeln!(
+            f,
+            "RPD (AGH Eq. 10): no step to average ({} consecutive associated steps, {skipped})",
+            r.steps
+        ),
+    }
+}
+
 fn write_increments(f: &mut fmt::Formatter<'_>, r: &IncrementsResult) -> fmt::Result {
     let o = &r.options;
     writeln!(
@@ -309,6 +371,12 @@ fn write_increments(f: &mut fmt::Formatter<'_>, r: &IncrementsResult) -> fmt::Re
             None => writeln!(f, "{name:<16} (no pair with ground truth)")?,
         }
     }
+    writeln!(
+        f,
+        "Pose jumps (AirSim study metric, |dp| + min(|dq|, |q1 + q2|)): {} pairs > {}, \
+         max {:.6}, median {:.6}",
+        r.pose_jumps, o.pose_jump_threshold, r.pose_jump.max, r.pose_jump.median
+    )?;
     let flagged = r.rows.iter().filter(|x| x.jump || x.gap).count();
     if flagged == 0 {
         return Ok(());

@@ -13,8 +13,9 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 use platform::dataset::info::DatasetInfo;
 use platform::eval::{
-    evaluate, AteOptions, DeltaUnit, EvalOptions, IncrementOptions, RpdOptions, RpeConvention,
-    RpeOptions,
+    evaluate, read_latency, AteOptions, DeltaUnit, EvalOptions, IncrementOptions,
+    RpdConsecutiveOptions, RpdOptions, RpeConvention, RpeOptions, DEFAULT_MIN_DISTANCE,
+    DEFAULT_POSE_JUMP_THRESHOLD,
 };
 use platform::export::plot::write_svg;
 use platform::output::{prepare_file, prepare_optional};
@@ -34,8 +35,9 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Evaluate an estimated trajectory against ground truth (ATE, RPE, RPD, consecutive-pose
-    /// jumps and gaps; TUM format files).
+    /// Evaluate an estimated trajectory against ground truth (ATE, RPE, RPD over KITTI
+    /// segments and AGH Eq. 10, consecutive-pose jumps, gaps and AirSim pose jumps; TUM format
+    /// files), and/or the frame latency and stage times of a `slam run` stats.csv (--stats).
     Eval(EvalArgs),
     /// Summarise a dataset folder: frames, duration, rate, gaps, ground-truth coverage.
     Info(InfoArgs),
@@ -150,10 +152,12 @@ enum ConventionArg {
 
 #[derive(Debug, clap::Args)]
 struct EvalArgs {
-    /// Ground-truth trajectory (timestamp tx ty tz qx qy qz qw).
-    gt: PathBuf,
+    /// Ground-truth trajectory (timestamp tx ty tz qx qy qz qw); may be left out with --stats.
+    #[arg(required_unless_present = "stats", requires = "est")]
+    gt: Option<PathBuf>,
     /// Estimated trajectory (same format).
-    est: PathBuf,
+    #[arg(required_unless_present = "stats")]
+    est: Option<PathBuf>,
     /// Align in Sim(3) (with scale) instead of SE(3), for monocular estimates.
     #[arg(long)]
     scale: bool,
@@ -186,6 +190,18 @@ struct EvalArgs {
     /// A consecutive-pose interval longer than this many median intervals is a time gap.
     #[arg(long, value_name = "K", default_value_t = 2.0)]
     gap_factor: f64,
+    /// A consecutive pair whose pose jump (AirSim study metric: |dp| in metres plus
+    /// min(|q1 - q2|, |q1 + q2|)) exceeds this is flagged.
+    #[arg(long, value_name = "J", default_value_t = DEFAULT_POSE_JUMP_THRESHOLD)]
+    pose_jump_threshold: f64,
+    /// RPD (AGH Eq. 10) skips (and counts) consecutive steps whose ground-truth distance is
+    /// below this, metres: the ratio is undefined or noise when the camera stands still.
+    #[arg(long, value_name = "M", default_value_t = DEFAULT_MIN_DISTANCE)]
+    rpd_min_step: f64,
+    /// Also report the frame latency (FPL, AGH Eq. 12: mean, median, p99 of total_ms) and the
+    /// time share of each tracker stage (every *_ms column) of this `slam run` stats.csv.
+    #[arg(long, value_name = "stats.csv")]
+    stats: Option<PathBuf>,
     /// Also draw the aligned trajectories from above and the ATE over time into this SVG file.
     #[arg(long, value_name = "FILE.svg")]
     plot: Option<PathBuf>,
@@ -208,9 +224,26 @@ struct InfoArgs {
 }
 
 fn eval(args: &EvalArgs) -> Result<()> {
+    let latency = args.stats.as_deref().map(read_latency).transpose()?;
+    let (Some(gt_path), Some(est_path)) = (&args.gt, &args.est) else {
+        // Only --stats (clap asks for both trajectories otherwise).
+        let Some(latency) = latency else {
+            return Err(platform::error::Error::data(
+                "slam eval needs GT and EST trajectories, or --stats",
+            ));
+        };
+        return if args.json {
+            emit(&format!(
+                "{:#}\n",
+                serde_json::json!({ "latency": latency.to_json() })
+            ))
+        } else {
+            emit(&format!("{latency}"))
+        };
+    };
     let plot_folders = prepare_optional(args.plot.as_deref(), "--plot")?;
-    let (gt, gt_warnings) = Trajectory::read_tum_with_warnings(&args.gt)?;
-    let (est, est_warnings) = Trajectory::read_tum_with_warnings(&args.est)?;
+    let (gt, gt_warnings) = Trajectory::read_tum_with_warnings(gt_path)?;
+    let (est, est_warnings) = Trajectory::read_tum_with_warnings(est_path)?;
     print_warnings(&gt_warnings, 10);
     print_warnings(&est_warnings, 10);
     let options = EvalOptions {
@@ -240,7 +273,12 @@ fn eval(args: &EvalArgs) -> Result<()> {
             jump_trans: args.jump_trans,
             jump_rot: args.jump_rot.to_radians(),
             gap_factor: args.gap_factor,
+            pose_jump_threshold: args.pose_jump_threshold,
             ..IncrementOptions::default()
+        },
+        rpd_consecutive: RpdConsecutiveOptions {
+            min_distance: args.rpd_min_step,
+            ..RpdConsecutiveOptions::default()
         },
     };
     let report = evaluate(&gt, &est, &options)?;
@@ -256,9 +294,16 @@ fn eval(args: &EvalArgs) -> Result<()> {
     }
     plot_folders.keep();
     if args.json {
-        emit(&format!("{:#}\n", report.to_json()))
+        let mut j = report.to_json();
+        if let Some(l) = &latency {
+            j["latency"] = l.to_json();
+        }
+        emit(&format!("{j:#}\n"))
     } else {
-        emit(&format!("{report}"))
+        match &latency {
+            Some(l) => emit(&format!("{report}\n{l}")),
+            None => emit(&format!("{report}")),
+        }
     }
 }
 
