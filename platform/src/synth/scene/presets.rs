@@ -1,7 +1,7 @@
 //! The built-in scene files (`slam synth --preset NAME`), compiled into the binary.
 
 /// The built-in presets: name, one-line description, TOML text.
-pub const PRESETS: [(&str, &str, &str); 3] = [
+pub const PRESETS: [(&str, &str, &str); 4] = [
     (
         "room-static",
         "furnished 6 x 5 m room, smooth hand-held motion, nothing moves",
@@ -16,6 +16,11 @@ pub const PRESETS: [(&str, &str, &str); 3] = [
         "corridor-fast",
         "a long corridor walked quickly with fast rotations",
         include_str!("../../../presets/corridor-fast.toml"),
+    ),
+    (
+        "room-walking",
+        "the furnished room with a person walking across the view 1 m from a slow hand-held camera",
+        include_str!("../../../presets/room-walking.toml"),
     ),
 ];
 
