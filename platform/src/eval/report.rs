@@ -314,7 +314,7 @@ fn write_rpd(f: &mut fmt::Formatter<'_>, r: &RpdResult) -> fmt::Result {
 
 fn write_rpd_consecutive(f: &mut fmt::Formatter<'_>, r: &RpdConsecutiveResult) -> fmt::Result {
     let skipped = format!(
-        "{} skipped (ground-truth step < {} m)",
+        "{} skipped (ground-truth step below {} m, or zero)",
         r.skipped, r.options.min_distance
     );
     match r.ratio {
