@@ -4,7 +4,7 @@
 //!
 //! It is named "drift per distance (KITTI segments)" in the output. It is not the AGH study's RPD
 //! (its Eq. 10, the error of each consecutive step over the step's length), which
-//! [`crate::eval::rpd_consecutive`] computes; the two are kept apart. Defined exactly as follows.
+//! [`mod@crate::eval::rpd_consecutive`] computes; the two are kept apart. Defined exactly as follows.
 //!
 //! 1. The estimate is associated with the ground truth as for the ATE (`associate.py`: pairs
 //!    within `max_difference` after `offset`), giving pairs `k = 0..n` sorted by stamp, each a

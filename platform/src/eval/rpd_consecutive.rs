@@ -1,6 +1,6 @@
 //! RPD as the AGH study (Budzyński and Dziuba) defines it in its Eq. 10: the translational error
 //! of each consecutive relative pose divided by the ground-truth distance of that step, averaged
-//! over the steps. It is a different number from the segment-based drift of [`crate::eval::rpd`]
+//! over the steps. It is a different number from the segment-based drift of [`mod@crate::eval::rpd`]
 //! (KITTI style, over path segments of a given length); the two are kept and named apart:
 //! "RPD (AGH Eq. 10)" here, "drift per distance (KITTI segments)" there.
 //!
@@ -11,7 +11,7 @@
 //!    poses `(T_i, T_i+1)` (sorted by stamp) that both associate, with ground-truth poses
 //!    `T*_i` and `T*_i+1`. Poses that do not associate break the chain: no step spans them.
 //! 2. The relative motions are `A = T_i^-1 T_i+1` (its translation multiplied by `scale`, the
-//!    Sim(3) scale of monocular runs, as [`crate::eval::increments`] does) and
+//!    Sim(3) scale of monocular runs, as [`mod@crate::eval::increments`] does) and
 //!    `B = T*_i^-1 T*_i+1`; the error of the step is `e_i = |trans(A^-1 B)|`, metres. (Its norm
 //!    is `|trans(B) - trans(A)|`, so it equals the RPE's over one frame, whatever the order of
 //!    the product.)
