@@ -282,8 +282,8 @@ mod tests {
         }
     }
 
-    /// Steps of 3 cm and 9 degrees, then 5 cm (3 along x, 4 along y) and 2 degrees with the second quaternion stored
-    /// as `-q`, then nothing (the same pose, stored as `+q` again).
+    /// Steps of 3 cm and 9 degrees, then 5 cm (3 along x, 4 along y) and 2 degrees with the
+    /// second quaternion stored as `-q`, then nothing (the same pose, stored as `+q` again).
     fn steps() -> Trajectory {
         Trajectory::from_poses(vec![
             pose(0, [0.0, 0.0, 0.0], 0.0, false),

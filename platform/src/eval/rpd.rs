@@ -2,9 +2,10 @@
 //! metric (`evaluate_odometry.cpp` of the KITTI devkit: relative errors over path segments of
 //! 100, 200, ..., 800 m, divided by the segment length).
 //!
-//! It is named "drift per distance (KITTI segments)" in the output. It is not the AGH study's RPD
-//! (its Eq. 10, the error of each consecutive step over the step's length), which
-//! [`mod@crate::eval::rpd_consecutive`] computes; the two are kept apart. Defined exactly as follows.
+//! It is named "drift per distance (KITTI segments)" in the output. It is not the AGH study's
+//! RPD (its Eq. 10, the error of each consecutive step over the step's length), which
+//! [`mod@crate::eval::rpd_consecutive`] computes; the two are kept apart. Defined exactly as
+//! follows.
 //!
 //! 1. The estimate is associated with the ground truth as for the ATE (`associate.py`: pairs
 //!    within `max_difference` after `offset`), giving pairs `k = 0..n` sorted by stamp, each a

@@ -1,8 +1,8 @@
 //! RPD as the AGH study (Budzyński and Dziuba) defines it in its Eq. 10: the translational error
 //! of each consecutive relative pose divided by the ground-truth distance of that step, averaged
-//! over the steps. It is a different number from the segment-based drift of [`mod@crate::eval::rpd`]
-//! (KITTI style, over path segments of a given length); the two are kept and named apart:
-//! "RPD (AGH Eq. 10)" here, "drift per distance (KITTI segments)" there.
+//! over the steps. It is a different number from the segment-based drift of
+//! [`mod@crate::eval::rpd`] (KITTI style, over path segments of a given length); the two are
+//! kept and named apart: "RPD (AGH Eq. 10)" here, "drift per distance (KITTI segments)" there.
 //!
 //! Defined exactly as follows.
 //!
@@ -13,13 +13,13 @@
 //! 2. The relative motions are `A = T_i^-1 T_i+1` (its translation multiplied by `scale`, the
 //!    Sim(3) scale of monocular runs, as [`mod@crate::eval::increments`] does) and
 //!    `B = T*_i^-1 T*_i+1`; the error of the step is `e_i = |trans(A^-1 B)|`, metres. (Its norm
-//!    is `|trans(B) - trans(A)|`, so it equals the RPE's over one frame, whatever the order of
-//!    the product.)
+//!    is `|trans(B) - trans(A)|` whatever the order of the product, so `e_i` is the `step err`
+//!    of the consecutive-pose increments.)
 //! 3. `d_i = |trans(B)|` is the ground-truth distance between the two poses, metres.
-//! 4. A step with `d_i < min_distance` (or `d_i = 0`) is **skipped** and counted: when the camera stands still
-//!    the ratio is undefined (`d = 0`) or dominated by the ground truth's own noise. The
-//!    default is [`DEFAULT_MIN_DISTANCE`], 1 mm, about the noise of a motion-capture ground
-//!    truth.
+//! 4. A step with `d_i < min_distance` (or `d_i = 0`) is **skipped** and counted: when the
+//!    camera stands still the ratio is undefined (`d = 0`), and when it barely moves the ratio
+//!    is the estimate's per-frame noise (or the ground truth's) divided by almost nothing, and
+//!    a few such steps decide the mean. The default is [`DEFAULT_MIN_DISTANCE`], 1 mm.
 //! 5. `RPD = mean over the kept steps of e_i / d_i` (a ratio, m/m; times 100 in percent). The
 //!    median and maximum are reported beside the study's mean.
 
