@@ -80,7 +80,7 @@ fn rpd_agh_and_pose_jumps_by_hand_in_table_and_json() {
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     let pj = &v["increments"]["pose_jump"];
     assert_eq!(
-        (pj["threshold"].as_f64(), pj["flagged"].as_u64()),
+        (pj["threshold"].as_f64(), pj["flagged_count"].as_u64()),
         (Some(0.2), Some(0))
     );
     assert!((pj["stats"]["max"].as_f64().unwrap() - 0.11).abs() < 1e-12);

@@ -165,7 +165,7 @@ fn increments_json(r: &IncrementsResult) -> Value {
             "definition": "pose jump (AirSim study metric): scale |p_k+1 - p_k| + \
                 min(|q_k+1 - q_k|, |q_k+1 + q_k|), quaternions as 4-vectors",
             "threshold": o.pose_jump_threshold,
-            "flagged": r.pose_jumps,
+            "flagged_count": r.pose_jumps,
             "stats": stats_json(&r.pose_jump),
             "flagged_pairs": r.pose_jumps_flagged().map(|x| x.index).collect::<Vec<_>>(),
         },
