@@ -147,6 +147,11 @@ pub struct RunOptions {
     /// Keep every point of the rejection's record per frame ([`FrameRecord::points`]; default
     /// false).
     pub keep_points: bool,
+    /// Frames a cell with a moving point stays free of keyframe points (default: the
+    /// tracker's, `DynamicRejectionConfig::cell_memory_frames`).
+    pub cell_memory_frames: Option<u8>,
+    /// Neighbouring cells a marked cell also keeps free (default: the tracker's).
+    pub cell_dilation: Option<u8>,
 }
 
 impl Default for RunOptions {
@@ -157,6 +162,8 @@ impl Default for RunOptions {
             gate: None,
             mask_prior: false,
             keep_points: false,
+            cell_memory_frames: None,
+            cell_dilation: None,
         }
     }
 }
@@ -166,6 +173,12 @@ impl RunOptions {
     pub fn tracker_config(&self, width: usize, height: usize) -> TrackerConfig {
         let mut cfg = TrackerConfig::new(width, height);
         cfg.dynamic.enabled = self.dynamic_rejection;
+        if let Some(m) = self.cell_memory_frames {
+            cfg.dynamic.cell_memory_frames = m;
+        }
+        if let Some(d) = self.cell_dilation {
+            cfg.dynamic.cell_dilation = d;
+        }
         if let Some(g) = self.gate {
             cfg.gate = g;
         }

@@ -565,6 +565,8 @@ mod tests {
                 check: PoseCheck::default(),
             },
             seconds: 0.001,
+            rejection: None,
+            points: Vec::new(),
         }
     }
 

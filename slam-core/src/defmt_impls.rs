@@ -16,6 +16,7 @@ use crate::geometry::se3::Pose;
 use crate::image::{DepthView, FrameAccess, ImageView, ImageViewMut, Pyramid};
 use crate::map::octree::{Leaves, Octree, SliceSink, UpdateSet};
 use crate::tracking::correspondence::CorrespondenceSet;
+use crate::tracking::dynamic::{DynamicState, GridCandidates, VotingScratch};
 use crate::tracking::keyframe::{Keyframe, Keyframes};
 use crate::tracking::resources::TrackerResources;
 use crate::tracking::Tracker;
@@ -213,6 +214,29 @@ impl Format for SliceSink<'_> {
     }
 }
 
+impl<const N: usize> Format for VotingScratch<N> {
+    fn format(&self, f: Formatter) {
+        write!(f, "VotingScratch {{ capacity: {} }}", N)
+    }
+}
+
+impl<const N: usize> Format for GridCandidates<N> {
+    fn format(&self, f: Formatter) {
+        write!(f, "GridCandidates {{ candidates: {} }}", self.len())
+    }
+}
+
+impl<const N: usize> Format for DynamicState<N> {
+    fn format(&self, f: Formatter) {
+        write!(
+            f,
+            "DynamicState {{ recorded: {}, cells marked: {} }}",
+            self.record().len(),
+            self.cells().marked()
+        )
+    }
+}
+
 /// Compile-time check that every public type of the crate implements `Format`.
 #[allow(dead_code)]
 fn every_public_type_is_format() {
@@ -296,6 +320,22 @@ fn every_public_type_is_format() {
     is_format::<tracking::correspondence::CorrespondenceSet<4>>();
     is_format::<tracking::output::TrackingState>();
     is_format::<tracking::output::StageCounts>();
+    is_format::<tracking::dynamic::DynamicRejectionConfig>();
+    is_format::<tracking::dynamic::FundamentalSummary>();
+    is_format::<tracking::dynamic::DynamicState<4>>();
+    is_format::<tracking::dynamic::cells::DynamicCells>();
+    is_format::<tracking::dynamic::grid::GridSamplingConfig>();
+    is_format::<tracking::dynamic::grid::GridCandidates<4>>();
+    is_format::<tracking::dynamic::prior::NoPrior>();
+    is_format::<tracking::dynamic::prior::MaskPrior<'static>>();
+    is_format::<tracking::dynamic::record::Fate>();
+    is_format::<tracking::dynamic::record::PointFate>();
+    is_format::<tracking::dynamic::voting::VotingConfig>();
+    is_format::<tracking::dynamic::voting::VotingSummary>();
+    is_format::<tracking::dynamic::voting::VotingScratch<4>>();
+    is_format::<tracking::dynamic::voting::PointNoise>();
+    is_format::<tracking::dynamic::voting::VotingInput<'static>>();
+    is_format::<geometry::ransac::RansacRun<geometry::fundamental::Fundamental>>();
     is_format::<tracking::output::StageTimes>();
     is_format::<tracking::output::FrameOutput>();
     is_format::<tracking::predict::MotionModel>();

@@ -98,6 +98,7 @@ pub fn ransac_loop<M: Copy, const K: usize>(
 
 /// What [`ransac_loop_sampled`] found.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct RansacRun<M> {
     /// The model refitted on the best hypothesis's inliers.
     pub model: M,

@@ -312,6 +312,8 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
     /// [`PlausibilityConfig::max_unposed_frames`](crate::tracking::PlausibilityConfig) frames
     /// are tracked on from the last reported pose; any other failure, or one refusal too
     /// many, drops them and leaves relocalisation to the next frame.
+    // The frame's depth and prior in, its four outputs (counts, times, check, keyframe) out.
+    #[allow(clippy::too_many_arguments)]
     fn track_frame(
         &mut self,
         depth: Option<&DepthView<'_>>,

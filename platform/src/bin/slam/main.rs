@@ -114,6 +114,12 @@ struct RunArgs {
     /// The geometric gate between the rejection and the pose (default: homography, 8 px).
     #[arg(long, value_enum)]
     gate: Option<sweep::GateArg>,
+    /// Frames a cell where a moving point was found stays free of keyframe points (default 15).
+    #[arg(long, value_name = "FRAMES")]
+    dynamic_cell_memory: Option<u8>,
+    /// Neighbouring cells, in each direction, that such a cell also keeps free (default 1).
+    #[arg(long, value_name = "CELLS")]
+    dynamic_cell_dilation: Option<u8>,
     /// Also write every point the rejection saw, per frame, to this CSV file (frame,
     /// landmark, x, y, score, fate, on_mask).
     #[arg(long, value_name = "FILE.csv")]
@@ -432,6 +438,8 @@ fn run(args: &RunArgs) -> Result<()> {
         gate: args.gate.map(|g| g.gate()),
         mask_prior: args.dynamic_prior == PriorArg::Mask,
         keep_points: args.dynamic_points.is_some(),
+        cell_memory_frames: args.dynamic_cell_memory,
+        cell_dilation: args.dynamic_cell_dilation,
     };
     let summary =
         platform::run::run_dataset(&dataset, &options, &mut |i, _| bar.set_position(i as u64))?;

@@ -62,7 +62,7 @@ pub struct DynamicRejectionConfig {
     /// Side of the image cells in which a keyframe takes no keypoint when this frame found a
     /// moving point there, pixels. Default 32.
     pub keyframe_cell_px: usize,
-    /// Frames a cell stays marked after a moving point was found in it. Default 6.
+    /// Frames a cell stays marked after a moving point was found in it. Default 15.
     pub cell_memory_frames: u8,
     /// Neighbouring cells, in each direction, that a marked cell also keeps free of keyframe
     /// points. Default 1.
@@ -85,9 +85,9 @@ impl Default for DynamicRejectionConfig {
                 confidence: 0.99,
                 seed: 1,
             },
-            epipolar_threshold_px: 2.0,
+            epipolar_threshold_px: 0.0,
             keyframe_cell_px: 32,
-            cell_memory_frames: 6,
+            cell_memory_frames: 15,
             cell_dilation: 1,
             min_pose_outliers_per_cell: 2,
         }

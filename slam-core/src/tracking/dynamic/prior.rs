@@ -31,6 +31,7 @@ pub trait DynamicPrior {
 
 /// No prior: every pixel is static.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct NoPrior;
 
 impl DynamicPrior for NoPrior {
@@ -42,6 +43,7 @@ impl DynamicPrior for NoPrior {
 /// A mask image, row-major, one byte per pixel, read in place: 0 static, 255 certainly
 /// moving, values between are probabilities (the byte as [`U0F8`] bits).
 #[derive(Debug, Clone, Copy)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct MaskPrior<'a> {
     mask: &'a [u8],
     width: usize,

@@ -7,20 +7,25 @@
 //! vote (the study's two-way voting); a point on a moving object collects many votes, a
 //! static one only those of the triangles it shares with moving points.
 //!
-//! - **Triangles.** Point `i` of the `n` in the set owns `triangles_per_point` triangles
-//!   `(i, j, k)`, with `j` and `k` drawn from the seeded generator among all points (distinct,
-//!   and not `i`), so each point takes part in about three times as many. Triangles spanning
+//! - **Triangles.** Point `i` of the `n` in the set owns `triangles_per_point` tested
+//!   triangles `(i, j, k)`, with `j` and `k` drawn from the seeded generator among all points
+//!   (distinct, and not `i`; at most three draws per triangle, since a triangle may not be
+//!   testable), so each point takes part in about three times as many. Triangles spanning
 //!   the whole image make the vote of a point depend on the scene's static majority, not on
 //!   its neighbours, which on a moving object are moving too (`docs/decisions.md`).
-//! - **The 3-D test**, when the three points have depth in this frame: each side's length in
+//! - **The 3-D test**, when the three points have depth in this frame (at the pixel nearest
+//!   each, and only where its four neighbours agree, so not on a depth edge): each side's length in
 //!   the keyframe (between the points' world positions, from the keyframe's depth) against its
 //!   length between the points back-projected with this frame's depth. The two may differ by
 //!   `side_sigmas` standard deviations of their difference, at least `min_tolerance_m`. A
 //!   depth camera measures a point well across its ray (`z * pixel_noise_px / f`) and poorly
 //!   along it (`depth_noise_m + depth_noise_per_m2 * z^2`), so each of the four points (two
 //!   ends, in the keyframe and now) adds `s_across^2 + (s_along^2 - s_across^2) (u . r)^2` to
-//!   the variance, `u` the side's direction and `r` the point's ray in that view.
-//! - **The 2-D test** otherwise (the study's): the ratio of each side's pixel length now to
+//!   the variance, `u` the side's direction and `r` the point's ray in that view. A triangle
+//!   with a side whose tolerance exceeds `max_tolerance_m` is not tested (far points' depth is
+//!   too noisy to tell a moving point), and does not count in the score.
+//! - **The 2-D test** for frames without depth (the study's): the ratio of each side's pixel
+//!   length now to
 //!   its length in the keyframe; the triangle is inconsistent when the largest ratio exceeds
 //!   the smallest by more than `ratio_tolerance` (a common scale change, from moving along
 //!   the optical axis, is allowed). Triangles with a keyframe side shorter than
@@ -47,10 +52,10 @@ use crate::image::DepthView;
 pub struct VotingConfig {
     /// Triangles each point owns. Default 8 (each point then takes part in about 24).
     pub triangles_per_point: usize,
-    /// Depth noise along the ray, constant part, metres. Default 0.002.
+    /// Depth noise along the ray, constant part, metres. Default 0.001.
     pub depth_noise_m: f32,
     /// Depth noise along the ray, the part that grows with the squared depth, per metre.
-    /// Default 0.003 (a Kinect's is about 0.0014 plus its disparity quantisation).
+    /// Default 0.0025 (a Kinect's is about 0.0014, plus its disparity quantisation).
     pub depth_noise_per_m2: f32,
     /// Position noise across the ray, pixels. Default 0.5.
     pub pixel_noise_px: f32,
@@ -58,12 +63,15 @@ pub struct VotingConfig {
     pub side_sigmas: f32,
     /// Smallest accepted change of a side's length, metres. Default 0.01.
     pub min_tolerance_m: f32,
+    /// A triangle with a side whose tolerance exceeds this is not tested, metres. Default
+    /// 0.12.
+    pub max_tolerance_m: f32,
     /// 2-D test: the largest side ratio may exceed the smallest by this fraction. Default 0.15.
     pub ratio_tolerance: f32,
     /// 2-D test: triangles with a keyframe side shorter than this are not tested, pixels.
     /// Default 8.
     pub min_side_px: f32,
-    /// Where between the median score and 1 the removal threshold lies. Default 0.5.
+    /// Where between the median score and 1 the removal threshold lies. Default 0.3.
     pub threshold_fraction: f32,
     /// Fewest votes for a point to be removed. Default 3.
     pub min_votes: u16,
@@ -77,14 +85,15 @@ impl Default for VotingConfig {
     fn default() -> Self {
         Self {
             triangles_per_point: 8,
-            depth_noise_m: 0.002,
-            depth_noise_per_m2: 0.003,
+            depth_noise_m: 0.001,
+            depth_noise_per_m2: 0.0025,
             pixel_noise_px: 0.5,
             side_sigmas: 3.0,
             min_tolerance_m: 0.01,
+            max_tolerance_m: 0.12,
             ratio_tolerance: 0.15,
             min_side_px: 8.0,
-            threshold_fraction: 0.5,
+            threshold_fraction: 0.3,
             min_votes: 3,
             min_points: 12,
             seed: 7,
@@ -121,6 +130,8 @@ pub struct VotingScratch<const N: usize> {
     seen: Vec<u16, N>,
     /// Indices of the points taking part.
     members: Vec<u16, N>,
+    /// Indices of the points the second pass draws partners from.
+    partners: Vec<u16, N>,
     /// Histogram of the scores, for their median.
     histogram: [u16; 256],
 }
@@ -141,6 +152,7 @@ impl<const N: usize> VotingScratch<N> {
             votes: Vec::new(),
             seen: Vec::new(),
             members: Vec::new(),
+            partners: Vec::new(),
             histogram: [0; 256],
         }
     }
@@ -187,6 +199,7 @@ impl PointNoise {
 /// The points the voting reads: for each, where the keyframe saw it (pixels), its world
 /// position (from the keyframe's depth, metres), and where it is now (pixels).
 #[derive(Debug, Clone, Copy)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct VotingInput<'a> {
     /// Keyframe pixels.
     pub keyframe_px: &'a [Point2],
@@ -209,19 +222,6 @@ fn dist2(a: &Point2, b: &Point2) -> f32 {
     nalgebra::ComplexField::sqrt(a.distance_sq(b))
 }
 
-/// Two indices in `0..n` distinct from each other and from `i` (`None` after 16 draws
-/// without).
-fn draw_pair(rng: &mut XorShift32, n32: u32, i: usize) -> Option<(usize, usize)> {
-    for _ in 0..16 {
-        let j = usize::try_from(rng.below(n32)).ok()?;
-        let k = usize::try_from(rng.below(n32)).ok()?;
-        if j != i && k != i && j != k {
-            return Some((j, k));
-        }
-    }
-    None
-}
-
 /// Unit vector and length of `a - b` (`None` for coincident points).
 fn direction(a: &[f32; 3], b: &[f32; 3]) -> Option<([f32; 3], f32)> {
     let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
@@ -229,36 +229,139 @@ fn direction(a: &[f32; 3], b: &[f32; 3]) -> Option<([f32; 3], f32)> {
     (l > 1e-6 && l.is_finite()).then(|| ([d[0] / l, d[1] / l, d[2] / l], l))
 }
 
-/// Whether the triangle `t` keeps its shape, and whether it was tested in 3-D; `None` when it
-/// cannot be tested.
-fn triangle_consistent<const N: usize>(
+/// The per-point columns the triangle tests read.
+struct Views<'a> {
+    current_cam: &'a [[f32; 3]],
+    keyframe_noise: &'a [PointNoise],
+    current_noise: &'a [PointNoise],
+}
+
+/// One voting pass: each of `owners` gets up to `cfg.triangles_per_point` tested triangles
+/// with two partners drawn from `partners`; the ends of each changed side get a vote in
+/// `votes` and every end a count in `seen` (all three points when `owner_only` is false, the
+/// owner alone otherwise).
+#[allow(clippy::too_many_arguments)]
+fn vote_pass(
     input: &VotingInput<'_>,
-    scratch: &VotingScratch<N>,
+    views: &Views<'_>,
+    cfg: &VotingConfig,
+    owners: &[u16],
+    partners: &[u16],
+    owner_only: bool,
+    rng: &mut XorShift32,
+    votes: &mut [u16],
+    seen: &mut [u16],
+    summary: &mut VotingSummary,
+) {
+    votes.fill(0);
+    seen.fill(0);
+    let p32 = u32::try_from(partners.len()).unwrap_or(u32::MAX);
+    for &i in owners {
+        let i = usize::from(i);
+        // Up to three draws per triangle, so that an owner among far points still gets its
+        // tested triangles.
+        let mut tested = 0;
+        for _ in 0..cfg.triangles_per_point.saturating_mul(3) {
+            if tested >= cfg.triangles_per_point {
+                break;
+            }
+            let Some((j, k)) = draw_partners(rng, p32, partners, i) else {
+                continue;
+            };
+            let t = [i, j, k];
+            let Some((changed, three_d)) = triangle_consistent(input, views, cfg, t) else {
+                continue;
+            };
+            tested += 1;
+            if three_d {
+                summary.tested_3d += 1;
+            } else {
+                summary.tested_2d += 1;
+            }
+            if changed.iter().any(|&c| c) {
+                summary.inconsistent += 1;
+            }
+            // Each point is an end of two sides; each end of a changed side gets a vote.
+            for (side, &c) in changed.iter().enumerate() {
+                let (Some(&a), Some(&b)) = (t.get(side), t.get((side + 1) % 3)) else {
+                    continue;
+                };
+                for v in [a, b] {
+                    if owner_only && v != i {
+                        continue;
+                    }
+                    if let Some(s) = seen.get_mut(v) {
+                        *s = s.saturating_add(1);
+                    }
+                    if c {
+                        if let Some(s) = votes.get_mut(v) {
+                            *s = s.saturating_add(1);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Two distinct point indices from `partners` (`p32` of them), neither `i` (`None` after 16
+/// draws without).
+fn draw_partners(
+    rng: &mut XorShift32,
+    p32: u32,
+    partners: &[u16],
+    i: usize,
+) -> Option<(usize, usize)> {
+    for _ in 0..16 {
+        let a = usize::try_from(rng.below(p32)).ok()?;
+        let b = usize::try_from(rng.below(p32)).ok()?;
+        let (j, k) = (
+            usize::from(*partners.get(a)?),
+            usize::from(*partners.get(b)?),
+        );
+        if j != i && k != i && j != k {
+            return Some((j, k));
+        }
+    }
+    None
+}
+
+/// Which sides of the triangle `t` (`t0-t1`, `t1-t2`, `t2-t0`) changed, and whether it was
+/// tested in 3-D; `None` when it cannot be tested. The 2-D test judges the triangle as a whole:
+/// all its sides changed or none.
+fn triangle_consistent(
+    input: &VotingInput<'_>,
+    views: &Views<'_>,
     cfg: &VotingConfig,
     t: [usize; 3],
-) -> Option<(bool, bool)> {
+) -> Option<([bool; 3], bool)> {
     let sides = [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])];
-    let cam = &scratch.current_cam;
+    let cam = views.current_cam;
     let cur = |i: usize| cam.get(i).filter(|p| p[2] > 0.0);
     if t.iter().all(|&i| cur(i).is_some()) {
-        let mut ok = true;
-        for (a, b) in sides {
+        let mut changed = [false; 3];
+        for (side, (a, b)) in changed.iter_mut().zip(sides) {
             let (ua, la) = direction(input.world.get(a)?, input.world.get(b)?)?;
             let (ub, lb) = direction(cur(a)?, cur(b)?)?;
-            let (ka, kb) = (
-                scratch.keyframe_noise.get(a)?,
-                scratch.keyframe_noise.get(b)?,
-            );
-            let (ca, cb) = (scratch.current_noise.get(a)?, scratch.current_noise.get(b)?);
+            let (ka, kb) = (views.keyframe_noise.get(a)?, views.keyframe_noise.get(b)?);
+            let (ca, cb) = (views.current_noise.get(a)?, views.current_noise.get(b)?);
             let var = ka.variance_along(ua)
                 + kb.variance_along(ua)
                 + ca.variance_along(ub)
                 + cb.variance_along(ub);
             let tol =
                 (cfg.side_sigmas * nalgebra::ComplexField::sqrt(var)).max(cfg.min_tolerance_m);
-            ok &= (la - lb).abs() <= tol;
+            if tol.is_nan() || tol > cfg.max_tolerance_m {
+                return None;
+            }
+            *side = (la - lb).abs() > tol;
         }
-        return Some((ok, true));
+        return Some((changed, true));
+    }
+    if input.depth.is_some() {
+        // A frame with depth tests in 3-D only: the ratio test misreads the perspective change
+        // of a translating camera as motion (`docs/decisions.md`).
+        return None;
     }
     let (mut lo, mut hi) = (f32::INFINITY, 0.0f32);
     for (a, b) in sides {
@@ -270,7 +373,8 @@ fn triangle_consistent<const N: usize>(
         lo = lo.min(ratio);
         hi = hi.max(ratio);
     }
-    Some((hi <= lo * (1.0 + cfg.ratio_tolerance), false))
+    let changed = hi > lo * (1.0 + cfg.ratio_tolerance);
+    Some(([changed; 3], false))
 }
 
 /// Votes over the triangles of the points in `input` (all columns of one length `n`), writes
@@ -315,7 +419,7 @@ pub fn vote<const N: usize>(
         if s {
             if let Some(d) = input.depth {
                 let [x, y] = px.to_f32();
-                if let Some(z) = d.metres_at(x, y).filter(|z| *z >= near && *z <= far) {
+                if let Some(z) = smooth_depth(d, x, y).filter(|z| *z >= near && *z <= far) {
                     p = input.camera.unproject([x, y], z);
                 }
             }
@@ -334,48 +438,67 @@ pub fn vote<const N: usize>(
     if taking_part < cfg.min_points.max(3) {
         return summary;
     }
-    // The taking-part indices, drawn through a map from 0..taking_part.
+    // Pass 1: every point against every other; the points scoring above the median are
+    // suspects. Pass 2: every point against the others (mostly static while fewer than half
+    // the points move), owner only.
     scratch.members.clear();
     for (i, _) in status.iter().take(n).enumerate().filter(|(_, &s)| s) {
         let Ok(i) = u16::try_from(i) else { break };
         let _ = scratch.members.push(i);
     }
-    let m32 = u32::try_from(scratch.members.len()).unwrap_or(u32::MAX);
     let mut rng = XorShift32::new(cfg.seed);
-    for owner in 0..scratch.members.len() {
-        let Some(&i) = scratch.members.get(owner) else {
-            break;
-        };
-        for _ in 0..cfg.triangles_per_point {
-            let Some((j, k)) = draw_pair(&mut rng, m32, owner) else {
-                continue;
-            };
-            let (Some(&j), Some(&k)) = (scratch.members.get(j), scratch.members.get(k)) else {
-                continue;
-            };
-            let t = [usize::from(i), usize::from(j), usize::from(k)];
-            let Some((consistent, three_d)) = triangle_consistent(input, scratch, cfg, t) else {
-                continue;
-            };
-            if three_d {
-                summary.tested_3d += 1;
-            } else {
-                summary.tested_2d += 1;
-            }
-            if !consistent {
-                summary.inconsistent += 1;
-            }
-            for v in t {
-                if let Some(s) = scratch.seen.get_mut(v) {
-                    *s = s.saturating_add(1);
-                }
-                if !consistent {
-                    if let Some(s) = scratch.votes.get_mut(v) {
-                        *s = s.saturating_add(1);
-                    }
-                }
-            }
+    let views = Views {
+        current_cam: &scratch.current_cam,
+        keyframe_noise: &scratch.keyframe_noise,
+        current_noise: &scratch.current_noise,
+    };
+    vote_pass(
+        input,
+        &views,
+        cfg,
+        &scratch.members,
+        &scratch.members,
+        false,
+        &mut rng,
+        &mut scratch.votes,
+        &mut scratch.seen,
+        &mut summary,
+    );
+    let pass1 = |i: u16| -> u8 {
+        let v = scratch.votes.get(usize::from(i)).copied().unwrap_or(0);
+        let s = scratch.seen.get(usize::from(i)).copied().unwrap_or(0);
+        if s == 0 {
+            return u8::MAX;
         }
+        u8::try_from((u32::from(v) * 256 / u32::from(s)).min(255)).unwrap_or(u8::MAX)
+    };
+    let histogram = &mut scratch.histogram;
+    histogram.fill(0);
+    for &i in scratch.members.iter() {
+        if let Some(h) = histogram.get_mut(usize::from(pass1(i))) {
+            *h = h.saturating_add(1);
+        }
+    }
+    let median1 = histogram_median(histogram, scratch.members.len());
+    scratch.partners.clear();
+    for &i in scratch.members.iter() {
+        if pass1(i) <= median1 {
+            let _ = scratch.partners.push(i);
+        }
+    }
+    if scratch.partners.len() >= 3 {
+        vote_pass(
+            input,
+            &views,
+            cfg,
+            &scratch.members,
+            &scratch.partners,
+            true,
+            &mut rng,
+            &mut scratch.votes,
+            &mut scratch.seen,
+            &mut summary,
+        );
     }
     // Scores, and their histogram for the median.
     let histogram = &mut scratch.histogram;
@@ -412,6 +535,21 @@ pub fn vote<const N: usize>(
         }
     }
     summary
+}
+
+/// The depth at the pixel nearest `(x, y)` when its four neighbours agree with it (within 3%
+/// and 1 cm): a point on a depth edge, where a pixel's error in the flow would take the other
+/// side's depth, has none.
+fn smooth_depth(d: &DepthView<'_>, x: f32, y: f32) -> Option<f32> {
+    let z = d.metres_at(x, y)?;
+    let tol = 0.01 + 0.03 * z;
+    [(-1.0, 0.0), (1.0, 0.0), (0.0, -1.0), (0.0, 1.0)]
+        .iter()
+        .all(|(dx, dy)| {
+            d.metres_at(x + dx, y + dy)
+                .is_some_and(|n| (n - z).abs() <= tol)
+        })
+        .then_some(z)
 }
 
 /// The median (lower middle) of `count` values given as a 256-bin histogram.
