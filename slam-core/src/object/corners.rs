@@ -17,9 +17,9 @@ use fixed::types::I16F16;
 
 use crate::config::MAX_PYRAMID_LEVELS;
 use crate::features::grid::{Candidate, CandidateBuffer};
-use crate::features::shi_tomasi::min_eigenvalue;
+use crate::features::shi_tomasi::min_eigenvalue_of;
 use crate::geometry::Point2;
-use crate::image::{FrameAccess, Pyramid};
+use crate::image::{FrameAccess, ImageView, Pyramid};
 use crate::object::detector::PixelRect;
 use crate::object::repurify::{repurify, RepurifyConfig};
 use crate::Error;
@@ -28,6 +28,155 @@ use crate::Error;
 /// of responses kept for the non-maximum suppression).
 pub const MAX_DETECT_SIDE: usize = 320;
 
+/// Largest Shi-Tomasi half-window of corner detection ([`CornerConfig::half_window`]).
+pub const MAX_CORNER_HALF_WINDOW: usize = 3;
+
+/// Rows of gradient products kept: one response window.
+const RING: usize = 2 * MAX_CORNER_HALF_WINDOW + 1;
+/// Columns of gradient products of a row: the area and the window each side.
+const SPAN: usize = MAX_DETECT_SIDE + 2 * MAX_CORNER_HALF_WINDOW;
+
+/// The scratch of corner detection (about 30 KB): the gradient products of one response
+/// window of rows, their column sums and three rows of responses. Responses cost a constant
+/// number of operations a pixel: each new row's products are added to the column sums and
+/// the oldest row's taken away, then a window slides along the column sums.
+#[derive(Debug)]
+pub struct CornerScratch {
+    products: [[[i32; 3]; SPAN]; RING],
+    columns: [[i32; 3]; SPAN],
+    rows: [[u32; MAX_DETECT_SIDE]; 3],
+    /// First image column of the products.
+    x_first: usize,
+    /// Responses a row.
+    width: usize,
+    /// Half-window.
+    half: usize,
+    /// Next image row of products to add.
+    next_y: usize,
+    /// Rows of responses produced so far.
+    produced: usize,
+}
+
+impl Default for CornerScratch {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl CornerScratch {
+    /// Empty scratch (usable in a `static`).
+    pub const fn new() -> Self {
+        Self {
+            products: [[[0; 3]; SPAN]; RING],
+            columns: [[0; 3]; SPAN],
+            rows: [[0; MAX_DETECT_SIDE]; 3],
+            x_first: 0,
+            width: 0,
+            half: 0,
+            next_y: 0,
+            produced: 0,
+        }
+    }
+
+    /// Gradient products of image row `y` into ring slot `slot` (columns `x_first..` for
+    /// `width + 2h`), added to the column sums after the slot's old row is taken away.
+    fn load_row(&mut self, img: &ImageView<'_>, y: usize, slot: usize) {
+        let span = self.width + 2 * self.half;
+        let x0 = self.x_first;
+        let Some(ring) = self.products.get_mut(slot) else {
+            return;
+        };
+        let rows = (
+            y.checked_sub(1).and_then(|yy| img.row(yy)),
+            img.row(y),
+            img.row(y + 1),
+        );
+        let (Some(up), Some(mid), Some(down)) = rows else {
+            return;
+        };
+        let (Some(up), Some(mid), Some(down)) = (
+            up.get(x0..x0 + span),
+            x0.checked_sub(1).and_then(|a| mid.get(a..x0 + span + 1)),
+            down.get(x0..x0 + span),
+        ) else {
+            return;
+        };
+        for ((((p, col), &u), &d), lr) in ring
+            .iter_mut()
+            .zip(self.columns.iter_mut())
+            .zip(up)
+            .zip(down)
+            .zip(mid.windows(3))
+        {
+            let gx = i32::from(lr[2]) - i32::from(lr[0]);
+            let gy = i32::from(d) - i32::from(u);
+            let new = [gx * gx, gx * gy, gy * gy];
+            for ((c, o), n) in col.iter_mut().zip(p.iter()).zip(new) {
+                *c += n - *o;
+            }
+            *p = new;
+        }
+    }
+
+    /// Prepares responses of `width` pixels from column `x0` of `img`, first row `y0`, with
+    /// half-window `h` (the caller keeps `h + 1` pixels of image around them).
+    fn begin(&mut self, img: &ImageView<'_>, x0: usize, width: usize, y0: usize, h: usize) {
+        self.half = h.min(MAX_CORNER_HALF_WINDOW);
+        self.width = width.min(MAX_DETECT_SIDE);
+        self.x_first = x0.saturating_sub(self.half);
+        self.produced = 0;
+        for r in self.products.iter_mut() {
+            r.fill([0; 3]);
+        }
+        self.columns.fill([0; 3]);
+        // Rows y0 - h .. y0 + h - 1: the window of row y0 but its last row.
+        let first = y0.saturating_sub(self.half);
+        for (k, y) in (first..y0 + self.half).enumerate() {
+            self.load_row(img, y, k % (2 * self.half + 1));
+        }
+        self.next_y = y0 + self.half;
+    }
+
+    /// The next row of responses into `rows[out]`.
+    fn next_row(&mut self, img: &ImageView<'_>, out: usize) {
+        let side = 2 * self.half + 1;
+        let y = self.next_y;
+        // Row y takes the slot of the row leaving the window (begin() filled slots
+        // 0..2h - 1).
+        let slot = (self.produced + 2 * self.half) % side;
+        self.load_row(img, y, slot);
+        self.next_y += 1;
+        self.produced += 1;
+        let width = self.width;
+        let Some(row) = self.rows.get_mut(out) else {
+            return;
+        };
+        // Slide a window of `side` column sums.
+        let (mut a, mut b, mut c) = (0i32, 0i32, 0i32);
+        for col in self.columns.iter().take(side - 1) {
+            a += col[0];
+            b += col[1];
+            c += col[2];
+        }
+        let entering = self.columns.iter().skip(side - 1);
+        let leaving = self.columns.iter();
+        for ((r, e), l) in row.iter_mut().take(width).zip(entering).zip(leaving) {
+            a += e[0];
+            b += e[1];
+            c += e[2];
+            // lambda_min <= min(a, c): skip the square root where it cannot matter.
+            *r = if a.min(c) <= 0 {
+                0
+            } else {
+                min_eigenvalue_of(a, b, c)
+            };
+            a -= l[0];
+            b -= l[1];
+            c -= l[2];
+        }
+    }
+}
+
 /// Corner detection parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -35,7 +184,8 @@ pub const MAX_DETECT_SIDE: usize = 320;
 pub struct CornerConfig {
     /// Most corners an object keeps. Default 50 (at most the tracker's capacity).
     pub max_corners: usize,
-    /// Shi-Tomasi window half-size, pixels (`2h + 1` square), `1..=7`. Default 2 (5x5).
+    /// Shi-Tomasi window half-size, pixels (`2h + 1` square), `1..=MAX_CORNER_HALF_WINDOW`
+    /// (3). Default 2 (5x5).
     pub half_window: usize,
     /// Candidates weaker than this fraction of the strongest are dropped. Default 0.01
     /// (OpenCV's `goodFeaturesToTrack` `qualityLevel`); in `[0, 1]`.
@@ -107,6 +257,7 @@ pub fn detect_corners<F: FrameAccess, const C: usize, const N: usize>(
     max: usize,
     existing: &[Point2],
     candidates: &mut CandidateBuffer<C>,
+    scratch: &mut CornerScratch,
     out: &mut heapless::Vec<Point2, N>,
 ) -> Result<usize, Error> {
     cfg.validate()?;
@@ -143,21 +294,15 @@ pub fn detect_corners<F: FrameAccess, const C: usize, const N: usize>(
         return Ok(0);
     }
     let width = (x1 - x0).min(MAX_DETECT_SIDE);
-    // Three rolling rows of responses for the 3x3 non-maximum suppression.
-    let mut rows = [[0u32; MAX_DETECT_SIDE]; 3];
-    let response_row = |y: usize, row: &mut [u32; MAX_DETECT_SIDE]| {
-        for (i, r) in row.iter_mut().enumerate().take(width) {
-            *r = min_eigenvalue(&img, x0 + i, y, hw).unwrap_or(0);
-        }
-    };
-    response_row(y0, &mut rows[0]);
-    response_row(y0 + 1, &mut rows[1]);
+    scratch.begin(&img, x0, width, y0, hw);
+    scratch.next_row(&img, 0);
+    scratch.next_row(&img, 1);
     let mut top = 0u32;
     for y in y0 + 1..y1 - 1 {
-        let (ia, ib, ic) = ((y - y0 - 1) % 3, (y - y0) % 3, (y - y0 + 1) % 3);
-        if let Some(row) = rows.get_mut(ic) {
-            response_row(y + 1, row);
-        }
+        let k = y - y0;
+        scratch.next_row(&img, (k + 1) % 3);
+        let (ia, ib, ic) = ((k + 2) % 3, k % 3, (k + 1) % 3);
+        let rows = &scratch.rows;
         let (Some(up), Some(mid), Some(down)) = (rows.get(ia), rows.get(ib), rows.get(ic)) else {
             break;
         };
@@ -291,6 +436,7 @@ mod tests {
             30,
             &[],
             &mut cand,
+            &mut CornerScratch::new(),
             &mut out,
         )
         .unwrap();
@@ -332,11 +478,41 @@ mod tests {
             30,
             &existing,
             &mut cand,
+            &mut CornerScratch::new(),
             &mut more,
         )
         .unwrap();
         for p in &more {
             assert!(existing.iter().all(|e| e.distance_sq(p) >= 25.0));
+        }
+    }
+
+    /// Against `shi_tomasi::min_eigenvalue` at every pixel (brute force).
+    #[test]
+    fn sliding_responses_match_brute_force() {
+        let (w, h) = (90, 60);
+        let img: Vec<u8> = (0..w * h)
+            .map(|i| ((i * 7919 + (i / w) * 31) % 251) as u8)
+            .collect();
+        let v = ImageView::packed(&img, w, h).unwrap();
+        for half in 1..=3 {
+            let mut s = Box::new(CornerScratch::new());
+            let (x0, y0, width) = (half + 3, half + 2, 70);
+            s.begin(&v, x0, width, y0, half);
+            for k in 0..40 {
+                s.next_row(&v, k % 3);
+                for i in 0..width {
+                    let want =
+                        crate::features::shi_tomasi::min_eigenvalue(&v, x0 + i, y0 + k, half);
+                    assert_eq!(
+                        Some(s.rows[k % 3][i]),
+                        want,
+                        "half {half} ({}, {})",
+                        x0 + i,
+                        y0 + k
+                    );
+                }
+            }
         }
     }
 
@@ -364,6 +540,7 @@ mod tests {
             8,
             &[],
             &mut cand,
+            &mut CornerScratch::new(),
             &mut out,
         )
         .unwrap();
@@ -382,6 +559,7 @@ mod tests {
             8,
             &[],
             &mut cand,
+            &mut CornerScratch::new(),
             &mut out
         )
         .is_err());

@@ -35,7 +35,7 @@ use crate::flow::lk::{track_points, TrackStatus, TrackedPoint};
 use crate::geometry::Point2;
 use crate::image::{Copied, ImageView, Pyramid};
 use crate::object::config::ObjectConfig;
-use crate::object::corners::detect_corners;
+use crate::object::corners::{detect_corners, CornerScratch};
 use crate::object::detector::{Detector, ObjectBox, MIN_BOX_SIDE_PX};
 use crate::object::repurify::repurify;
 use crate::object::similarity::{ransac_similarity, Similarity, SimilarityFit};
@@ -158,6 +158,7 @@ pub struct ObjectResources<const N: usize, const M: usize, S> {
     slots: [ObjectSlot<N>; M],
     scratch: ObjectScratch<N>,
     candidates: CandidateBuffer<OBJECT_CANDIDATES>,
+    corner_scratch: CornerScratch,
     pixels: S,
 }
 
@@ -181,6 +182,7 @@ impl<const N: usize, const M: usize, S: AsMut<[u8]>> ObjectResources<N, M, S> {
             slots: [const { ObjectSlot::new() }; M],
             scratch: ObjectScratch::new(),
             candidates: CandidateBuffer::new(),
+            corner_scratch: CornerScratch::new(),
             pixels,
         }
     }
@@ -215,6 +217,7 @@ pub struct ObjectTracker<'r, const N: usize, const M: usize> {
     slots: &'r mut [ObjectSlot<N>; M],
     scratch: &'r mut ObjectScratch<N>,
     candidates: &'r mut CandidateBuffer<OBJECT_CANDIDATES>,
+    corner_scratch: &'r mut CornerScratch,
     config: ObjectConfig,
     frame: u32,
     frames_seen: u32,
@@ -242,6 +245,7 @@ impl<'r, const N: usize, const M: usize> ObjectTracker<'r, N, M> {
             slots,
             scratch,
             candidates,
+            corner_scratch,
             pixels,
         } = resources;
         let storage = pixels.as_mut();
@@ -262,6 +266,7 @@ impl<'r, const N: usize, const M: usize> ObjectTracker<'r, N, M> {
             slots,
             scratch,
             candidates,
+            corner_scratch,
             config,
             frame: 0,
             frames_seen: 0,
@@ -316,6 +321,7 @@ impl<'r, const N: usize, const M: usize> ObjectTracker<'r, N, M> {
             &bbox,
             &[],
             self.candidates,
+            self.corner_scratch,
             &mut fresh,
             &mut next_id,
         )?;
@@ -388,6 +394,7 @@ impl<'r, const N: usize, const M: usize> ObjectTracker<'r, N, M> {
                         &self.config,
                         self.scratch,
                         self.candidates,
+                        self.corner_scratch,
                     );
                 }
                 ObjectState::Tracking | ObjectState::Redetected | ObjectState::Lost => {
@@ -436,6 +443,7 @@ impl<'r, const N: usize, const M: usize> ObjectTracker<'r, N, M> {
             &bbox,
             &[],
             self.candidates,
+            self.corner_scratch,
             &mut slot.corners,
             &mut slot.next_id,
         ) else {
@@ -480,6 +488,7 @@ fn find_corners<const N: usize>(
     bbox: &ObjectBox,
     existing: &[Point2],
     candidates: &mut CandidateBuffer<OBJECT_CANDIDATES>,
+    corner_scratch: &mut CornerScratch,
     corners: &mut heapless::Vec<TrackedCorner, N>,
     next_id: &mut u32,
 ) -> Result<usize, Error> {
@@ -507,6 +516,7 @@ fn find_corners<const N: usize>(
         room,
         existing,
         candidates,
+        corner_scratch,
         &mut found,
     )?;
     let mut added = 0;
@@ -534,6 +544,7 @@ fn track_object<const N: usize>(
     config: &ObjectConfig,
     scratch: &mut ObjectScratch<N>,
     candidates: &mut CandidateBuffer<OBJECT_CANDIDATES>,
+    corner_scratch: &mut CornerScratch,
 ) {
     let n = slot.corners.len();
     for ((c, p), g) in slot
@@ -673,6 +684,7 @@ fn track_object<const N: usize>(
             &moved,
             existing,
             candidates,
+            corner_scratch,
             &mut slot.corners,
             &mut slot.next_id,
         );

@@ -1,0 +1,148 @@
+//! The `slam track-object` subcommand: object tracking on an OTB/TLP sequence folder.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use clap::Args;
+use serde_json::json;
+
+use platform::error::{Error, Result};
+use platform::object::track::quantile;
+use platform::object::{
+    format_rects, otb_metrics, read_rects, track_sequence, Sequence, TrackOptions,
+};
+use platform::output::{prepare_file, write_file};
+use slam_core::object::ObjectBox;
+
+use crate::stderr::print_warnings;
+
+/// Arguments of `slam track-object`.
+#[derive(Debug, Clone, Args)]
+pub struct TrackObjectArgs {
+    /// Sequence folder: `img/` of JPEG or PNG frames in name order, `groundtruth_rect.txt`
+    /// beside it (rows `x,y,w,h` or TLP's `frame,x,y,w,h,lost`).
+    pub dir: PathBuf,
+    /// The first frame's box, `x,y,w,h` (top-left corner and size, pixels). Default: the
+    /// first row of groundtruth_rect.txt (the only row read, apart from evaluation).
+    #[arg(long, value_name = "X,Y,W,H", value_parser = parse_box)]
+    pub init_box: Option<ObjectBox>,
+    /// Boxes of an external detector, one row a frame in the same formats (`0,0,0,0` or NaN:
+    /// none), asked when the object is lost. Default: the built-in template re-detector.
+    #[arg(long, value_name = "FILE")]
+    pub boxes: Option<PathBuf>,
+    /// Tracked boxes, one `x,y,w,h` row a frame; a frame where the object is lost is written
+    /// as `0,0,0,0`.
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Track at most this many frames.
+    #[arg(long, value_name = "N")]
+    pub frames: Option<usize>,
+    /// Re-purification window side, pixels (odd, 1 to 21); 0 turns re-purification off.
+    #[arg(long, value_name = "N", default_value_t = 11)]
+    pub window: usize,
+    /// Margin added around the box on every side before corners are searched, pixels.
+    #[arg(long, value_name = "PX", default_value_t = 20.0)]
+    pub margin: f32,
+    /// Most corners tracked.
+    #[arg(long, value_name = "N", default_value_t = 50)]
+    pub max_corners: usize,
+    /// Print JSON (metrics, re-detections, time per frame) instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `x,y,w,h` with commas (spaces around them allowed).
+fn parse_box(s: &str) -> std::result::Result<ObjectBox, String> {
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|f| f.trim().parse::<f32>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|e| format!("expected x,y,w,h (four numbers), found `{s}` ({e})"))?;
+    match v.as_slice() {
+        [x, y, w, h] => Ok(ObjectBox::new(*x, *y, *w, *h)),
+        _ => Err(format!("expected x,y,w,h (four numbers), found `{s}`")),
+    }
+}
+
+/// Runs `slam track-object`.
+pub fn run(args: &TrackObjectArgs) -> Result<()> {
+    let out_dirs = prepare_file(&args.out, "--out")?;
+    let seq = Sequence::open(&args.dir)?;
+    let boxes = args.boxes.as_deref().map(read_rects).transpose()?;
+    let repurify_window = match args.window {
+        0 => None,
+        w if w % 2 == 1 && w <= 21 => Some(w),
+        w => {
+            return Err(Error::data(format!(
+                "--window {w}: expected an odd side from 1 to 21, or 0 for none"
+            )))
+        }
+    };
+    let opts = TrackOptions {
+        init_box: args.init_box,
+        boxes,
+        max_frames: args.frames,
+        repurify_window,
+        margin_px: args.margin,
+        max_corners: args.max_corners,
+    };
+    let r = track_sequence(&seq, &opts)?;
+    print_warnings(&r.warnings, 10);
+    write_file(&args.out, format_rects(&r.boxes).as_bytes())?;
+    out_dirs.keep();
+    let metrics = seq
+        .groundtruth
+        .as_ref()
+        .and_then(|gt| otb_metrics(&r.boxes, gt));
+    let median = quantile(&r.ms, 0.5);
+    let p99 = quantile(&r.ms, 0.99);
+    let mean = r.ms.iter().sum::<f64>() / r.ms.len().max(1) as f64;
+    let mut stdout = std::io::stdout().lock();
+    if args.json {
+        let m = metrics.map(|m| {
+            json!({
+                "frames": m.frames,
+                "precision_20px": m.precision_20px,
+                "success_auc": m.success_auc,
+                "mean_iou": m.mean_iou,
+                "median_centre_error_px": if m.median_centre_error_px.is_finite() { json!(m.median_centre_error_px) } else { json!(null) },
+            })
+        });
+        let v = json!({
+            "sequence": args.dir.display().to_string(),
+            "frames": r.boxes.len(),
+            "lost_frames": r.lost_frames,
+            "redetections": r.redetections,
+            "redetector": if args.boxes.is_some() { "box list" } else { "template" },
+            "repurify_window": repurify_window,
+            "init_box": [r.init_box.x, r.init_box.y, r.init_box.width, r.init_box.height],
+            "ms_per_frame": { "median": median, "p99": p99, "mean": mean },
+            "metrics": m,
+            "out": args.out.display().to_string(),
+        });
+        let _ = writeln!(
+            stdout,
+            "{}",
+            serde_json::to_string_pretty(&v).unwrap_or_default()
+        );
+    } else {
+        let _ = writeln!(stdout, "frames           {}", r.boxes.len());
+        let _ = writeln!(stdout, "lost frames      {}", r.lost_frames);
+        let _ = writeln!(stdout, "re-detections    {}", r.redetections);
+        let _ = writeln!(
+            stdout,
+            "ms per frame     median {median:.2}, p99 {p99:.2}, mean {mean:.2}"
+        );
+        match metrics {
+            Some(m) => {
+                let _ = writeln!(stdout, "precision@20px   {:.3}", m.precision_20px);
+                let _ = writeln!(stdout, "success AUC      {:.3}", m.success_auc);
+                let _ = writeln!(stdout, "mean IoU         {:.3}", m.mean_iou);
+            }
+            None => {
+                let _ = writeln!(stdout, "metrics          none (no ground truth)");
+            }
+        }
+    }
+    Ok(())
+}
