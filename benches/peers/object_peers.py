@@ -298,6 +298,75 @@ def occluder_test(block):
     return occluded
 
 
+def ours_matching(args, block, n, window, occluded):
+    """Our corners of frame 1 followed to frame k: the share within 1 px of the truth, and
+    the pose error against the truth (camera_from_object vs T_k T_1^-1)."""
+    K, size, poses = read_block(block)
+    with tempfile.TemporaryDirectory() as d:
+        corners = pathlib.Path(d) / "corners.txt"
+        posef = pathlib.Path(d) / "poses.txt"
+        fx, fy, cx, cy = K
+        extra = ["--window", str(window), "--corners-out", str(corners),
+                 "--camera", f"{fx},{fy},{cx},{cy}", "--poses-out", str(posef)]
+        m = run_ours(args.slam, block, n, extra)
+        rows = [l.split() for l in corners.read_text().splitlines() if not l.startswith("#")]
+        est = [l.split() for l in posef.read_text().splitlines() if not l.startswith("#")]
+    first = {}
+    by_frame = {}
+    for f, i, x, y in rows:
+        f, i, x, y = int(f), int(i), float(x), float(y)
+        by_frame.setdefault(f, []).append((i, x, y))
+        if f == 1:
+            p = ray_block(K, size, poses[0], (x, y))
+            if p is not None:
+                first[i] = p
+    right = total = 0
+    for f in range(2, n + 1):
+        for i, x, y in by_frame.get(f, []):
+            if i not in first:
+                continue
+            truth = project(K, poses[f - 1], first[i])
+            if not visible(K, size, poses[f - 1], first[i], truth) or occluded(f - 1, truth):
+                continue
+            total += 1
+            right += np.hypot(x - truth[0], y - truth[1]) <= 1.0
+    # Pose error: the estimate maps object (= frame-1 camera) points into camera k.
+    R1, t1 = poses[0]
+    terr, rerr, inl = [], [], []
+    for r in est:
+        f = int(r[0])
+        t = np.array([float(v) for v in r[1:4]])
+        qx, qy, qz, qw = (float(v) for v in r[4:8])
+        R = np.array(
+            [
+                [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)],
+                [2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)],
+                [2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)],
+            ]
+        )
+        Rk, tk = poses[f - 1]
+        # Truth camera_k_from_camera_1 = T_k T_1^-1.
+        Rt = Rk @ R1.T
+        tt = tk - Rt @ t1
+        # Error of the block's pose: compare where each maps the block centre (frame-1 camera
+        # coordinates t1) and the rotations.
+        c_est = R @ t1 + t
+        c_true = Rt @ t1 + tt
+        terr.append(np.linalg.norm(c_est - c_true) * 100)
+        dR = R @ Rt.T
+        rerr.append(np.degrees(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1, 1))))
+        inl.append(int(r[8]))
+    pose = {
+        "frames": len(est),
+        "t_cm_median": float(np.median(terr)) if terr else None,
+        "t_cm_max": float(np.max(terr)) if terr else None,
+        "r_deg_median": float(np.median(rerr)) if rerr else None,
+        "r_deg_max": float(np.max(rerr)) if rerr else None,
+        "inliers_median": float(np.median(inl)) if inl else None,
+    }
+    return right, total, m, pose
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seq", default=str(ROOT.parent / "shared" / "data" / "tinytlp_carchase2"))
@@ -322,10 +391,19 @@ def main():
         n = args.frames or len(frames_of(args.block))
         occ = occluder_test(args.block)
         print(f"{args.block}: matching accuracy over pairs (1, k), k = 2..{n}, within 1 px")
+        for window in (11, 0):
+            right, total, m, pose = ours_matching(args, args.block, n, window, occ)
+            share = right / total if total else float("nan")
+            name = f"ours window {window}" if window else "ours, no re-purify"
+            print(f"  {name:18} {right:7d} of {total:7d} right = {share:.4f}   {m['ms_median']:.2f} ms/frame median "
+                  f"(p99 {m['ms_p99']:.2f}); box prec@20 {fmt(m['precision_20px'])} AUC {fmt(m['success_auc'])}, lost {m['lost_frames']}, redet {m['redetections']}")
+            print(f"  {'':18} pose (PnP from depth) in {pose['frames']} frames: centre error median {fmt(pose['t_cm_median'], 2)} cm "
+                  f"(max {fmt(pose['t_cm_max'], 2)}), rotation median {fmt(pose['r_deg_median'], 2)} deg (max {fmt(pose['r_deg_max'], 2)}), "
+                  f"inliers median {fmt(pose['inliers_median'], 0)}")
         for method in ("sift", "harris-sift"):
             right, total, ms = matching_accuracy(args.block, n, method, occ)
             share = right / total if total else float("nan")
-            print(f"  {method:12} {right:7d} of {total:7d} right = {share:.4f}   {ms:.2f} ms/frame (detect+describe+match)")
+            print(f"  {method:18} {right:7d} of {total:7d} right = {share:.4f}   {ms:.2f} ms/frame (detect+describe+match)")
 
 
 if __name__ == "__main__":

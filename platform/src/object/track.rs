@@ -35,6 +35,11 @@ pub struct TrackOptions {
     pub margin_px: f32,
     /// Most corners.
     pub max_corners: usize,
+    /// The camera (`fx, fy, cx, cy`, pixels) for the object's 6-DoF pose by PnP, with depth
+    /// from `DIR/depth/` (the frame's name, 16-bit PNG): `None` computes no pose.
+    pub camera: Option<slam_core::PinholeCamera>,
+    /// Depth units per metre of `DIR/depth/`.
+    pub depth_factor: f64,
 }
 
 impl Default for TrackOptions {
@@ -46,6 +51,8 @@ impl Default for TrackOptions {
             repurify_window: Some(11),
             margin_px: 20.0,
             max_corners: 50,
+            camera: None,
+            depth_factor: 5000.0,
         }
     }
 }
@@ -68,6 +75,13 @@ pub struct TrackResult {
     pub corners: Vec<usize>,
     /// Problems worked around (missing frames).
     pub warnings: Vec<Warning>,
+    /// Every corner of every frame: (frame from 0, corner id, x, y).
+    pub corner_rows: Vec<(usize, u32, f32, f32)>,
+    /// The object's pose per frame where PnP found one (with a camera and depth): frame from
+    /// 0, `camera_from_object` (the object frame is the first frame's camera frame), inliers.
+    pub poses: Vec<(usize, slam_core::Pose, usize)>,
+    /// Milliseconds of the pose per frame (PnP and lifting new corners), when computed.
+    pub pose_ms: Vec<f64>,
 }
 
 /// Tracks `seq` (see the module documentation). Fails on an unreadable frame, a frame of
@@ -123,6 +137,7 @@ pub fn track_sequence(seq: &Sequence, opts: &TrackOptions) -> Result<TrackResult
                 BoxList::new(list, 1).map_err(|e| Error::data(format!("--boxes: {e}")))?;
             run(
                 seq,
+                opts,
                 n,
                 init_box,
                 &first_path,
@@ -135,6 +150,7 @@ pub fn track_sequence(seq: &Sequence, opts: &TrackOptions) -> Result<TrackResult
             let mut det = TemplateRedetector::<1>::default();
             run(
                 seq,
+                opts,
                 n,
                 init_box,
                 &first_path,
@@ -146,8 +162,77 @@ pub fn track_sequence(seq: &Sequence, opts: &TrackOptions) -> Result<TrackResult
     }
 }
 
+/// The object's pose from depth: model points of the corners, lifted when first seen.
+struct PoseState {
+    camera: slam_core::PinholeCamera,
+    factor: f64,
+    model: std::collections::HashMap<u32, [f32; 3]>,
+    last: Option<slam_core::Pose>,
+}
+
+impl PoseState {
+    /// PnP on the corners with model points, then lifts the new corners with the pose.
+    fn frame(
+        &mut self,
+        depth_path: &Path,
+        corners: &[slam_core::object::TrackedCorner],
+        first: bool,
+    ) -> Result<Option<(slam_core::Pose, usize)>> {
+        use slam_core::geometry::pnp::PnpConfig;
+        use slam_core::object::pose::{model_point_from_depth, object_pose};
+        let mut world = Vec::new();
+        let mut pixels = Vec::new();
+        for c in corners {
+            if let Some(m) = self.model.get(&c.id) {
+                world.push(*m);
+                pixels.push(c.position);
+            }
+        }
+        let pose = if first {
+            Some((slam_core::Pose::IDENTITY, corners.len()))
+        } else if world.len() >= 6 {
+            let mut inl = vec![false; world.len()];
+            let cfg = PnpConfig {
+                min_inliers: 6,
+                ..PnpConfig::default()
+            };
+            object_pose(&world, &pixels, &self.camera, self.last, &cfg, &mut inl)
+                .map_err(|e| Error::data(format!("PnP: {e}")))?
+                .map(|r| (r.camera_from_world, r.inliers))
+        } else {
+            None
+        };
+        self.last = pose.map(|p| p.0);
+        let Some((p, _)) = pose else {
+            return Ok(None);
+        };
+        if corners.iter().any(|c| !self.model.contains_key(&c.id)) {
+            let depth = crate::image::load_depth(depth_path, self.factor, None)?;
+            for c in corners {
+                if self.model.contains_key(&c.id) {
+                    continue;
+                }
+                let [x, y] = c.position.to_f32();
+                let (u, v) = (x.round(), y.round());
+                if u < 0.0 || v < 0.0 {
+                    continue;
+                }
+                let Some(z) = depth.get(u as u32, v as u32) else {
+                    continue;
+                };
+                if let Some(m) = model_point_from_depth(&self.camera, &p, c.position, z) {
+                    self.model.insert(c.id, m);
+                }
+            }
+        }
+        Ok(pose)
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 fn run<D: Detector>(
     seq: &Sequence,
+    opts: &TrackOptions,
     n: usize,
     init_box: ObjectBox,
     first_path: &Path,
@@ -159,6 +244,15 @@ fn run<D: Detector>(
     let mut ms = Vec::with_capacity(n);
     let mut corners = Vec::with_capacity(n);
     let mut warnings = Vec::new();
+    let mut corner_rows = Vec::new();
+    let mut poses = Vec::new();
+    let mut pose_ms = Vec::new();
+    let mut pose_state = opts.camera.map(|camera| PoseState {
+        camera,
+        factor: opts.depth_factor,
+        model: std::collections::HashMap::new(),
+        last: None,
+    });
     for (k, frame) in seq.frames.iter().take(n).enumerate() {
         let Some(path) = frame else {
             warnings.push(Warning::file(
@@ -208,6 +302,22 @@ fn run<D: Detector>(
         let out = tracker.output(0);
         boxes.push(out.and_then(|o| o.bbox));
         corners.push(out.map_or(0, |o| o.corners));
+        for c in tracker.corners(0) {
+            let [x, y] = c.position.to_f32();
+            corner_rows.push((k, c.id, x, y));
+        }
+        if let Some(ps) = pose_state.as_mut() {
+            let depth_path = path
+                .parent()
+                .and_then(|p| p.parent())
+                .map(|d| d.join("depth").join(path.file_name().unwrap_or_default()))
+                .unwrap_or_default();
+            let t1 = Instant::now();
+            if let Some((p, inl)) = ps.frame(&depth_path, tracker.corners(0), k == 0)? {
+                poses.push((k, p, inl));
+            }
+            pose_ms.push(t1.elapsed().as_secs_f64() * 1000.0);
+        }
     }
     let out = tracker.output(0);
     let lost_frames = boxes.iter().filter(|b| b.is_none()).count();
@@ -220,6 +330,9 @@ fn run<D: Detector>(
         init_box,
         corners,
         warnings,
+        corner_rows,
+        poses,
+        pose_ms,
     })
 }
 

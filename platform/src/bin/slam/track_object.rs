@@ -46,6 +46,22 @@ pub struct TrackObjectArgs {
     /// Most corners tracked.
     #[arg(long, value_name = "N", default_value_t = 50)]
     pub max_corners: usize,
+    /// Also write every corner of every frame, one `frame id x y` row each (frames from 1),
+    /// to follow corners through the video (matching accuracy on `slam synth --preset block`).
+    #[arg(long, value_name = "FILE")]
+    pub corners_out: Option<PathBuf>,
+    /// The camera, `fx,fy,cx,cy` (pixels): with depth in DIR/depth/ (16-bit PNG, named as the
+    /// frames), the object's 6-DoF pose by PnP from its corners, relative to the camera (the
+    /// object frame is the first frame's camera frame).
+    #[arg(long, value_name = "FX,FY,CX,CY", value_parser = parse_camera)]
+    pub camera: Option<slam_core::PinholeCamera>,
+    /// Depth units per metre of DIR/depth/.
+    #[arg(long, value_name = "F", default_value_t = 5000.0)]
+    pub depth_factor: f64,
+    /// Write the poses (with --camera), one `frame tx ty tz qx qy qz qw inliers` row a frame
+    /// where PnP found one: camera_from_object, metres.
+    #[arg(long, value_name = "FILE", requires = "camera")]
+    pub poses_out: Option<PathBuf>,
     /// Print JSON (metrics, re-detections, time per frame) instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -61,6 +77,18 @@ fn parse_box(s: &str) -> std::result::Result<ObjectBox, String> {
     match v.as_slice() {
         [x, y, w, h] => Ok(ObjectBox::new(*x, *y, *w, *h)),
         _ => Err(format!("expected x,y,w,h (four numbers), found `{s}`")),
+    }
+}
+
+/// `fx,fy,cx,cy`.
+fn parse_camera(s: &str) -> std::result::Result<slam_core::PinholeCamera, String> {
+    let b =
+        parse_box(s).map_err(|_| format!("expected fx,fy,cx,cy (four numbers), found `{s}`"))?;
+    let c = slam_core::PinholeCamera::new(b.x, b.y, b.width, b.height);
+    if c.is_valid() {
+        Ok(c)
+    } else {
+        Err(format!("expected fx,fy > 0 and finite cx,cy, found `{s}`"))
     }
 }
 
@@ -85,10 +113,39 @@ pub fn run(args: &TrackObjectArgs) -> Result<()> {
         repurify_window,
         margin_px: args.margin,
         max_corners: args.max_corners,
+        camera: args.camera,
+        depth_factor: args.depth_factor,
     };
     let r = track_sequence(&seq, &opts)?;
     print_warnings(&r.warnings, 10);
     write_file(&args.out, format_rects(&r.boxes).as_bytes())?;
+    if let Some(p) = &args.corners_out {
+        let mut text = String::from("# frame id x y (frames from 1)\n");
+        for (k, id, x, y) in &r.corner_rows {
+            text.push_str(&format!("{} {id} {x:.4} {y:.4}\n", k + 1));
+        }
+        write_file(p, text.as_bytes())?;
+    }
+    if let Some(p) = &args.poses_out {
+        let mut text =
+            String::from("# frame tx ty tz qx qy qz qw inliers (camera_from_object, metres)\n");
+        for (k, pose, inl) in &r.poses {
+            let iso = platform::pose::isometry_from_pose(pose);
+            let (t, q) = (iso.translation.vector, iso.rotation);
+            text.push_str(&format!(
+                "{} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {inl}\n",
+                k + 1,
+                t[0],
+                t[1],
+                t[2],
+                q.i,
+                q.j,
+                q.k,
+                q.w
+            ));
+        }
+        write_file(p, text.as_bytes())?;
+    }
     out_dirs.keep();
     let metrics = seq
         .groundtruth
@@ -97,6 +154,11 @@ pub fn run(args: &TrackObjectArgs) -> Result<()> {
     let median = quantile(&r.ms, 0.5);
     let p99 = quantile(&r.ms, 0.99);
     let mean = r.ms.iter().sum::<f64>() / r.ms.len().max(1) as f64;
+    let median_inliers = {
+        let mut v: Vec<usize> = r.poses.iter().map(|p| p.2).collect();
+        v.sort_unstable();
+        v.get(v.len() / 2).copied()
+    };
     let mut stdout = std::io::stdout().lock();
     if args.json {
         let m = metrics.map(|m| {
@@ -118,6 +180,11 @@ pub fn run(args: &TrackObjectArgs) -> Result<()> {
             "init_box": [r.init_box.x, r.init_box.y, r.init_box.width, r.init_box.height],
             "ms_per_frame": { "median": median, "p99": p99, "mean": mean },
             "metrics": m,
+            "pose": args.camera.map(|_| json!({
+                "frames": r.poses.len(),
+                "median_inliers": median_inliers,
+                "ms_median": quantile(&r.pose_ms, 0.5),
+            })),
             "out": args.out.display().to_string(),
         });
         let _ = writeln!(
