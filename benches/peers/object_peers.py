@@ -306,7 +306,7 @@ def ours_matching(args, block, n, window, occluded):
         corners = pathlib.Path(d) / "corners.txt"
         posef = pathlib.Path(d) / "poses.txt"
         fx, fy, cx, cy = K
-        extra = ["--window", str(window), "--corners-out", str(corners),
+        extra = args.ours_args.split() + ["--window", str(window), "--corners-out", str(corners),
                  "--camera", f"{fx},{fy},{cx},{cy}", "--poses-out", str(posef)]
         m = run_ours(args.slam, block, n, extra)
         rows = [l.split() for l in corners.read_text().splitlines() if not l.startswith("#")]
@@ -374,6 +374,7 @@ def main():
     ap.add_argument("--slam", default=str(ROOT / "target" / "release" / "slam"))
     ap.add_argument("--block", help="a `slam synth --preset block` folder: matching accuracy")
     ap.add_argument("--skip-trackers", action="store_true")
+    ap.add_argument("--ours-args", default="", help="extra arguments of slam track-object (space separated)")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     print(f"OpenCV {cv2.__version__}, one thread")
@@ -382,7 +383,7 @@ def main():
         gt = read_rects(pathlib.Path(args.seq) / "groundtruth_rect.txt")
         n = min(len(files), len(gt), args.frames or len(files))
         rows = [
-            ("ours (slam track-object)", run_ours(args.slam, args.seq, n, [])),
+            ("ours (slam track-object)", run_ours(args.slam, args.seq, n, args.ours_args.split())),
             ("OpenCV CSRT", run_opencv("CSRT", files, gt, n)),
             ("OpenCV KCF", run_opencv("KCF", files, gt, n)),
         ]

@@ -35,6 +35,8 @@ pub struct TrackOptions {
     pub margin_px: f32,
     /// Most corners.
     pub max_corners: usize,
+    /// Half-size of the Shi-Tomasi window of corners and re-purification (1 to 3).
+    pub response_half: usize,
     /// The camera (`fx, fy, cx, cy`, pixels) for the object's 6-DoF pose by PnP, with depth
     /// from `DIR/depth/` (the frame's name, 16-bit PNG): `None` computes no pose.
     pub camera: Option<slam_core::PinholeCamera>,
@@ -51,6 +53,7 @@ impl Default for TrackOptions {
             repurify_window: Some(11),
             margin_px: 20.0,
             max_corners: 50,
+            response_half: 2,
             camera: None,
             depth_factor: 5000.0,
         }
@@ -118,10 +121,12 @@ pub fn track_sequence(seq: &Sequence, opts: &TrackOptions) -> Result<TrackResult
     let mut cfg = ObjectConfig::new(w, h);
     cfg.margin_px = opts.margin_px;
     cfg.corners.max_corners = opts.max_corners;
+    cfg.corners.half_window = opts.response_half;
     cfg.repurify = match opts.repurify_window {
         Some(win) => {
             let mut r = slam_core::object::repurify::RepurifyConfig::default();
             r.window = win;
+            r.half_window = opts.response_half;
             Some(r)
         }
         None => None,

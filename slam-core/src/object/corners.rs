@@ -21,7 +21,7 @@ use crate::features::shi_tomasi::min_eigenvalue_of;
 use crate::geometry::Point2;
 use crate::image::{FrameAccess, ImageView, Pyramid};
 use crate::object::detector::PixelRect;
-use crate::object::repurify::{repurify, RepurifyConfig};
+use crate::object::repurify::{repurify, Refine, RepurifyConfig};
 use crate::Error;
 
 /// Largest side, pixels of its level, of the area searched for corners (it bounds the rows
@@ -358,7 +358,7 @@ pub fn detect_corners<F: FrameAccess, const C: usize, const N: usize>(
         let p = Point2::new(px, py);
         // Re-purified on level 0: the corner must be its own window's maximum there.
         let whole = RepurifyConfig {
-            subpixel: false,
+            refine: Refine::Whole,
             ..*repurify_cfg
         };
         let Some(snap) = repurify(&base, p, &whole) else {

@@ -39,11 +39,103 @@ pub struct RepurifyConfig {
     /// Half-size `h` of the Shi-Tomasi response window (`2h + 1` square), `1..=7`. Default 2
     /// (5x5).
     pub half_window: usize,
-    /// Refine the maximum to a fraction of a pixel: on each axis, the vertex of the parabola
-    /// through the responses at the maximum and its two neighbours (when both are in the
-    /// window), at most half a pixel away. Default true: a whole-pixel maximum is up to half a
-    /// pixel from the structure's true position on each axis.
-    pub subpixel: bool,
+    /// How the whole-pixel maximum is refined to a fraction of a pixel. Default
+    /// [`Refine::Parabola`] ([`Refine::GradientLines`] follows a lone junction more closely,
+    /// but on the `block` preset's textured faces it moved corners between neighbouring
+    /// structures: 83.6% of frame-1 corners within 1 px against 94.9% with the parabola).
+    pub refine: Refine,
+}
+
+/// Refinement of the response's whole-pixel maximum.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Refine {
+    /// None: the whole pixel.
+    Whole,
+    /// On each axis, the vertex of the parabola through the responses at the maximum and its
+    /// two neighbours (when both are in the window), at most half a pixel away.
+    Parabola,
+    /// The point nearest to every gradient line of a `(2 * GRADIENT_LINES_RADIUS + 1)^2`
+    /// window around the maximum, iterated (Forstner's corner, as OpenCV's `cornerSubPix` computes it):
+    /// it minimises `sum (g_i . (q - p_i))^2` over the window's pixels `p_i` with gradients
+    /// `g_i`, so that it is the corner of the structure itself, which an affine or
+    /// perspective change of view moves with the structure (the response maximum is offset
+    /// from it by an amount that depends on the view). Falls back to [`Refine::Parabola`]
+    /// when the solution is more than two pixels from the maximum, the iterations do not settle
+    /// or the window does not fit.
+    GradientLines,
+}
+
+/// Half-size of the window of [`Refine::GradientLines`], pixels (a 7x7 window).
+pub const GRADIENT_LINES_RADIUS: i64 = 3;
+
+/// Iterations of [`Refine::GradientLines`]: the window moves to the pixel nearest the last
+/// solution, until the solution is within half a pixel of the window's centre.
+pub const GRADIENT_LINES_ITERATIONS: usize = 3;
+
+/// Forstner's corner by [`gradient_lines`], iterated (see [`GRADIENT_LINES_ITERATIONS`]):
+/// its offset from `(x, y)` in Q16, at most two pixels on each axis.
+fn gradient_lines_iterated(img: &ImageView<'_>, x: i64, y: i64) -> Option<(i64, i64)> {
+    let (mut cx, mut cy) = (x, y);
+    for _ in 0..GRADIENT_LINES_ITERATIONS {
+        let (ox, oy) = gradient_lines(img, cx, cy)?;
+        let (qx, qy) = ((cx << 16) + ox, (cy << 16) + oy);
+        let (dx, dy) = (qx - (x << 16), qy - (y << 16));
+        if dx.abs() > 2 << 16 || dy.abs() > 2 << 16 {
+            return None;
+        }
+        if ox.abs() <= 1 << 15 && oy.abs() <= 1 << 15 {
+            return Some((dx, dy));
+        }
+        (cx, cy) = ((qx + (1 << 15)) >> 16, (qy + (1 << 15)) >> 16);
+    }
+    None
+}
+
+/// Forstner's corner near the whole pixel `(x, y)`: its offset in Q16 pixels (at most two
+/// pixels on each axis), or `None` (window outside the image, degenerate gradients, or too
+/// far).
+fn gradient_lines(img: &ImageView<'_>, x: i64, y: i64) -> Option<(i64, i64)> {
+    let r = GRADIENT_LINES_RADIUS;
+    let (w, h) = (
+        i64::try_from(img.width()).ok()?,
+        i64::try_from(img.height()).ok()?,
+    );
+    if x - r < 1 || y - r < 1 || x + r + 1 >= w || y + r + 1 >= h {
+        return None;
+    }
+    let (mut a, mut b, mut c, mut bx, mut by) = (0i64, 0i64, 0i64, 0i64, 0i64);
+    for dy in -r..=r {
+        let yy = usize::try_from(y + dy).ok()?;
+        let up = img.row(yy - 1)?;
+        let mid = img.row(yy)?;
+        let down = img.row(yy + 1)?;
+        for dx in -r..=r {
+            let xx = usize::try_from(x + dx).ok()?;
+            let gx = i64::from(*mid.get(xx + 1)?) - i64::from(*mid.get(xx - 1)?);
+            let gy = i64::from(*down.get(xx)?) - i64::from(*up.get(xx)?);
+            let (gxx, gxy, gyy) = (gx * gx, gx * gy, gy * gy);
+            a += gxx;
+            b += gxy;
+            c += gyy;
+            bx += gxx * dx + gxy * dy;
+            by += gxy * dx + gyy * dy;
+        }
+    }
+    // |a|, |c| < 2^23, |bx|, |by| < 2^26: the products fit i64, the shifted ones i128.
+    let det = a * c - b * b;
+    if det <= 0 {
+        return None;
+    }
+    let nx = i128::from(c * bx - b * by) << 16;
+    let ny = i128::from(a * by - b * bx) << 16;
+    let det = i128::from(det);
+    let (ox, oy) = (nx / det, ny / det);
+    let lim = 2i128 << 16;
+    if ox.abs() > lim || oy.abs() > lim {
+        return None;
+    }
+    Some((i64::try_from(ox).ok()?, i64::try_from(oy).ok()?))
 }
 
 impl Default for RepurifyConfig {
@@ -51,7 +143,7 @@ impl Default for RepurifyConfig {
         Self {
             window: 11,
             half_window: 2,
-            subpixel: true,
+            refine: Refine::Parabola,
         }
     }
 }
@@ -199,13 +291,16 @@ pub fn repurify(img: &ImageView<'_>, p: Point2, cfg: &RepurifyConfig) -> Option<
         }
         (((l - h) << 16) / den).clamp(-32_768, 32_768)
     };
-    let (ox, oy) = if cfg.subpixel {
+    let parabola = || {
         (
             vertex(resp_at(x - 1, y), resp_at(x + 1, y)),
             vertex(resp_at(x, y - 1), resp_at(x, y + 1)),
         )
-    } else {
-        (0, 0)
+    };
+    let (ox, oy) = match cfg.refine {
+        Refine::Whole => (0, 0),
+        Refine::Parabola => parabola(),
+        Refine::GradientLines => gradient_lines_iterated(img, x, y).unwrap_or_else(parabola),
     };
     let fx = I16F16::from_bits(i32::try_from((x << 16).checked_add(ox)?).ok()?);
     let fy = I16F16::from_bits(i32::try_from((y << 16).checked_add(oy)?).ok()?);
@@ -247,7 +342,7 @@ mod tests {
                 let cfg = RepurifyConfig {
                     window: 11,
                     half_window: half,
-                    subpixel: false,
+                    refine: Refine::Whole,
                 };
                 let got = repurify(&v, Point2::from_f32(px, py), &cfg);
                 let (cx, cy) = ((px + 0.5).floor() as i64, (py + 0.5).floor() as i64);
@@ -301,10 +396,63 @@ mod tests {
         let one = RepurifyConfig {
             window: 1,
             half_window: 2,
-            subpixel: true,
+            refine: Refine::Parabola,
         };
         let got = repurify(&v, Point2::from_f32(40.4, 30.6), &one).unwrap();
         assert_eq!(got.position.to_f32(), [40.0, 31.0]);
+    }
+
+    /// An X-junction of a rotated checker at a sub-pixel position, rendered with 8x8
+    /// supersampling: the gradient-line refinement finds it within a quarter pixel (the
+    /// response maximum alone is more than a pixel off), wherever the prediction starts in the
+    /// window.
+    #[test]
+    fn gradient_lines_find_a_subpixel_junction() {
+        let (w, h) = (48, 40);
+        for &(jx, jy, angle) in &[
+            (20.3f32, 17.8f32, 0.3f32),
+            (24.71, 19.12, -0.7),
+            (22.5, 20.5, 1.1),
+        ] {
+            let (s, c) = angle.sin_cos();
+            let img: Vec<u8> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f32, (i / w) as f32);
+                    let mut acc = 0.0f32;
+                    for k in 0..64 {
+                        let (sx, sy) = (
+                            x - 0.4375 + 0.125 * (k % 8) as f32,
+                            y - 0.4375 + 0.125 * (k / 8) as f32,
+                        );
+                        let (u, v) = (
+                            c * (sx - jx) + s * (sy - jy),
+                            -s * (sx - jx) + c * (sy - jy),
+                        );
+                        // Four quadrants of different levels, as on the block's faces.
+                        acc += match (u >= 0.0, v >= 0.0) {
+                            (true, true) => 200.0,
+                            (false, true) => 60.0,
+                            (true, false) => 110.0,
+                            (false, false) => 170.0,
+                        };
+                    }
+                    (acc / 64.0).round() as u8
+                })
+                .collect();
+            let v = ImageView::packed(&img, w, h).unwrap();
+            for &(px, py) in &[(jx, jy), (jx + 3.0, jy - 2.0), (jx - 2.5, jy + 3.5)] {
+                let cfg = RepurifyConfig {
+                    refine: Refine::GradientLines,
+                    ..RepurifyConfig::default()
+                };
+                let got = repurify(&v, Point2::from_f32(px, py), &cfg).unwrap();
+                let [gx, gy] = got.position.to_f32();
+                assert!(
+                    (gx - jx).abs() < 0.25 && (gy - jy).abs() < 0.25,
+                    "junction ({jx}, {jy}) from ({px}, {py}): ({gx}, {gy})"
+                );
+            }
+        }
     }
 
     #[test]

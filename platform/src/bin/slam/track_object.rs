@@ -46,6 +46,10 @@ pub struct TrackObjectArgs {
     /// Most corners tracked.
     #[arg(long, value_name = "N", default_value_t = 50)]
     pub max_corners: usize,
+    /// Half-size of the Shi-Tomasi response window of the corners and of re-purification
+    /// (1 to 3: 3x3 to 7x7).
+    #[arg(long, value_name = "H", default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=3))]
+    pub response_half: u8,
     /// Also write every corner of every frame, one `frame id x y` row each (frames from 1),
     /// to follow corners through the video (matching accuracy on `slam synth --preset block`).
     #[arg(long, value_name = "FILE")]
@@ -113,6 +117,7 @@ pub fn run(args: &TrackObjectArgs) -> Result<()> {
         repurify_window,
         margin_px: args.margin,
         max_corners: args.max_corners,
+        response_half: usize::from(args.response_half),
         camera: args.camera,
         depth_factor: args.depth_factor,
     };
