@@ -36,6 +36,11 @@ fn frame(k: usize, w: u32, h: u32) -> Vec<u8> {
 
 /// An OTB folder of `frames` frames (numbers listed in `skip` left out) with its ground truth.
 fn otb_folder(dir: &Path, frames: usize, skip: &[usize]) {
+    otb_folder_gone(dir, frames, skip, &[]);
+}
+
+/// [`otb_folder`] where the frames listed in `gone` show the background only.
+fn otb_folder_gone(dir: &Path, frames: usize, skip: &[usize], gone: &[usize]) {
     std::fs::create_dir_all(dir.join("img")).unwrap();
     let mut gt = String::new();
     for k in 0..frames {
@@ -50,7 +55,11 @@ fn otb_folder(dir: &Path, frames: usize, skip: &[usize]) {
             H,
             png::ColorType::Grayscale,
             png::BitDepth::Eight,
-            &frame(k, W, H),
+            &if gone.contains(&k) {
+                vec![120u8; (W * H) as usize]
+            } else {
+                frame(k, W, H)
+            },
         );
     }
     std::fs::write(dir.join("groundtruth_rect.txt"), gt).unwrap();
@@ -229,6 +238,146 @@ fn bad_frames_and_groundtruth_lines() {
     ]);
     assert!(!ok);
     assert!(err.contains("img"), "{err}");
+}
+
+/// The object leaves the view for three frames: lost there (written as 0,0,0,0), then found
+/// again by the template re-detector, or by a box list (`--boxes`) from an external detector.
+#[test]
+fn loss_and_redetection_by_template_and_by_box_list() {
+    let dir = common::scratch("track-object-redetect");
+    let seq = dir.join("seq");
+    otb_folder_gone(&seq, 20, &[], &[8, 9, 10]);
+    let out = dir.join("boxes.txt");
+    let boxes = dir.join("detector.txt");
+    let mut list = String::new();
+    for k in 0..20 {
+        let (x, y, w, h) = truth(k);
+        if k >= 11 {
+            list.push_str(&format!("{x} {y} {w} {h}\n"));
+        } else {
+            list.push_str("NaN NaN NaN NaN\n");
+        }
+    }
+    std::fs::write(&boxes, list).unwrap();
+    for with_list in [false, true] {
+        let mut args = vec![
+            "track-object",
+            seq.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ];
+        if with_list {
+            args.extend(["--boxes", boxes.to_str().unwrap()]);
+        }
+        let (ok, stdout, err) = run(&args);
+        assert!(ok, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        assert_eq!(v["redetections"], 1, "list {with_list}: {v}");
+        let rows: Vec<String> = std::fs::read_to_string(&out)
+            .unwrap()
+            .lines()
+            .map(String::from)
+            .collect();
+        for k in 8..=10 {
+            assert_eq!(rows[k], "0,0,0,0", "list {with_list}: frame {k}");
+        }
+        let last: Vec<f32> = rows[19].split(',').map(|f| f.parse().unwrap()).collect();
+        let (x, y, _, _) = truth(19);
+        assert!(
+            (last[0] - x).abs() < 2.0 && (last[1] - y).abs() < 2.0,
+            "list {with_list}: {last:?}"
+        );
+    }
+}
+
+/// `slam synth --preset block` (a few frames), tracked with the camera and depth: the box,
+/// the corners' rows, and the pose (relative to the first frame) against block_poses.txt.
+#[test]
+fn block_preset_pose_from_depth() {
+    let dir = common::scratch("track-object-block");
+    let seq = dir.join("block");
+    let o = common::slam(&[
+        "synth",
+        "--preset",
+        "block",
+        "--frames",
+        "10",
+        "--out",
+        seq.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    for f in [
+        "groundtruth_rect.txt",
+        "block_poses.txt",
+        "vertices.txt",
+        "camera.txt",
+        "occluder_rect.txt",
+        "img/00010.png",
+        "depth/00010.png",
+    ] {
+        assert!(seq.join(f).is_file(), "{f}");
+    }
+    let out = dir.join("boxes.txt");
+    let poses = dir.join("poses.txt");
+    let corners = dir.join("corners.txt");
+    let (ok, stdout, err) = run(&[
+        "track-object",
+        seq.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--camera",
+        "525,525,319.5,239.5",
+        "--poses-out",
+        poses.to_str().unwrap(),
+        "--corners-out",
+        corners.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["metrics"]["precision_20px"], 1.0, "{v}");
+    assert_eq!(v["pose"]["frames"], 10, "{v}");
+    assert!(v["pose"]["median_inliers"].as_u64().unwrap() >= 20, "{v}");
+    let parse = |p: &Path| -> Vec<Vec<f64>> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(|l| l.split_whitespace().map(|f| f.parse().unwrap()).collect())
+            .collect()
+    };
+    let iso = |r: &[f64]| {
+        nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(r[1], r[2], r[3]),
+            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                r[7], r[4], r[5], r[6],
+            )),
+        )
+    };
+    let truth = parse(&seq.join("block_poses.txt"));
+    let est = parse(&poses);
+    let t1 = iso(&truth[0]);
+    for r in &est {
+        let k = r[0] as usize - 1;
+        // The estimate maps first-frame camera points into camera k: T_k T_1^-1.
+        let want = iso(&truth[k]) * t1.inverse();
+        let got = iso(r);
+        let centre = t1.translation.vector;
+        let d = (got.transform_point(&centre.into()) - want.transform_point(&centre.into())).norm();
+        let angle = (got.rotation * want.rotation.inverse())
+            .angle()
+            .to_degrees();
+        assert!(
+            d < 0.01 && angle < 2.0,
+            "frame {}: {d} m, {angle} deg",
+            k + 1
+        );
+    }
+    // Corner rows: frame id x y, frames from 1.
+    let rows = parse(&corners);
+    assert!(rows.iter().filter(|r| r[0] == 1.0).count() >= 20);
+    assert!(rows.iter().any(|r| r[0] == 10.0));
 }
 
 /// The real TinyTLP CarChase2 frames (the first 60 here, to keep a debug run short).

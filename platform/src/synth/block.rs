@@ -41,9 +41,13 @@ pub const DEPTH_FACTOR: f64 = 5000.0;
 /// Texture cell side on the block's faces, metres.
 const CELL_M: f64 = 0.02;
 
-/// The block's pose in frame `k` of `n`: `camera_from_block`.
-pub fn block_pose(k: usize, n: usize) -> (Rotation3<f64>, Vector3<f64>) {
-    let t = k as f64 / n.max(1) as f64;
+/// Frames of one period of the motion (10 s at 30 Hz): a sequence of fewer frames is the start
+/// of the same motion, a longer one repeats it.
+pub const PERIOD_FRAMES: usize = 300;
+
+/// The block's pose in frame `k` (from 0): `camera_from_block`.
+pub fn block_pose(k: usize) -> (Rotation3<f64>, Vector3<f64>) {
+    let t = (k % PERIOD_FRAMES) as f64 / PERIOD_FRAMES as f64;
     let tau = std::f64::consts::TAU;
     let centre = Vector3::new(
         0.12 * (1.5 * tau * t).sin(),
@@ -59,10 +63,10 @@ pub fn block_pose(k: usize, n: usize) -> (Rotation3<f64>, Vector3<f64>) {
     (r, centre)
 }
 
-/// The occluder in frame `k` of `n`: a bar `0.05 m` wide, 0.5 m in front of the camera,
-/// crossing the view between 40% and 65% of the sequence; its left edge x, metres.
-fn occluder_x(k: usize, n: usize) -> Option<f64> {
-    let t = k as f64 / n.max(1) as f64;
+/// The occluder in frame `k`: a bar `0.05 m` wide, 0.5 m in front of the camera, crossing the
+/// view between 40% and 65% of each period (frames 120 to 194); its left edge x, metres.
+fn occluder_x(k: usize) -> Option<f64> {
+    let t = (k % PERIOD_FRAMES) as f64 / PERIOD_FRAMES as f64;
     (0.40..0.65)
         .contains(&t)
         .then(|| -0.35 + 0.7 * (t - 0.40) / 0.25)
@@ -183,10 +187,10 @@ fn bounds(points: impl Iterator<Item = [f64; 2]>) -> [f64; 4] {
     [x0, y0, x1 - x0, y1 - y0]
 }
 
-/// Renders frame `k` of `n`: gray and depth (metres * DEPTH_FACTOR).
-pub fn render(k: usize, n: usize, seed: u64) -> (Vec<u8>, Vec<u16>) {
-    let pose = block_pose(k, n);
-    let occ = occluder_x(k, n);
+/// Renders frame `k`: gray and depth (metres * DEPTH_FACTOR).
+pub fn render(k: usize, seed: u64) -> (Vec<u8>, Vec<u16>) {
+    let pose = block_pose(k);
+    let occ = occluder_x(k);
     let (cx, cy) = ((WIDTH as f64 - 1.0) / 2.0, (HEIGHT as f64 - 1.0) / 2.0);
     let mut gray = vec![0u8; WIDTH * HEIGHT];
     let mut depth = vec![0u16; WIDTH * HEIGHT];
@@ -246,7 +250,7 @@ pub fn write_block_sequence(out: &Path, n: usize, seed: u64) -> Result<()> {
         "# frame u0 v0 ... u7 v7 (vertex i at ((i&1)-0.5, (i>>1&1)-0.5, (i>>2&1)-0.5) * size)\n",
     );
     for k in 0..n {
-        let (gray, depth) = render(k, n, seed);
+        let (gray, depth) = render(k, seed);
         let name = format!("{:05}.png", k + 1);
         write_png(
             &out.join("img").join(&name),
@@ -265,7 +269,7 @@ pub fn write_block_sequence(out: &Path, n: usize, seed: u64) -> Result<()> {
             true,
             &be,
         )?;
-        let pose = block_pose(k, n);
+        let pose = block_pose(k);
         let v = vertices(&pose);
         let img: Vec<[f64; 2]> = v.iter().map(project).collect();
         let [x, y, w, h] = bounds(img.iter().copied());
@@ -288,7 +292,7 @@ pub fn write_block_sequence(out: &Path, n: usize, seed: u64) -> Result<()> {
             let _ = write!(verts, " {u:.4} {vv:.4}");
         }
         verts.push('\n');
-        match occluder_x(k, n) {
+        match occluder_x(k) {
             Some(x0) => {
                 let [u0, _] = project(&Vector3::new(x0, 0.0, OCCLUDER_Z));
                 let [u1, _] = project(&Vector3::new(x0 + OCCLUDER_W, 0.0, OCCLUDER_Z));
@@ -333,18 +337,17 @@ mod tests {
     /// frame shows the block (textured) inside the box and the smooth background outside it.
     #[test]
     fn ground_truth_agrees_with_the_rendering() {
-        let n = 300;
         for k in [0, 77, 150, 299] {
-            let pose = block_pose(k, n);
+            let pose = block_pose(k);
             let img: Vec<[f64; 2]> = vertices(&pose).iter().map(project).collect();
             let [x, y, w, h] = bounds(img.iter().copied());
             assert!(x > 0.0 && y > 0.0 && x + w < WIDTH as f64 && y + h < HEIGHT as f64);
-            let (gray, depth) = render(k, n, 1);
+            let (gray, depth) = render(k, 1);
             // The block's centre pixel has the block's depth; a corner of the image is far.
             let c = project(&pose.1);
             let (u, v) = (c[0].round() as usize, c[1].round() as usize);
             let z = f64::from(depth[v * WIDTH + u]) / DEPTH_FACTOR;
-            if occluder_x(k, n).is_none() {
+            if occluder_x(k).is_none() {
                 assert!((z - pose.1[2]).abs() < BLOCK_SIZE[0], "frame {k}: z {z}");
             }
             assert_eq!(f64::from(depth[0]) / DEPTH_FACTOR, BACKGROUND_Z);
@@ -364,6 +367,6 @@ mod tests {
             let _ = gray;
         }
         // The occluder crosses the view in the middle of the sequence only.
-        assert!(occluder_x(100, n).is_none() && occluder_x(150, n).is_some());
+        assert!(occluder_x(100).is_none() && occluder_x(150).is_some());
     }
 }
