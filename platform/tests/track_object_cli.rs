@@ -279,8 +279,8 @@ fn loss_and_redetection_by_template_and_by_box_list() {
             .lines()
             .map(String::from)
             .collect();
-        for k in 8..=10 {
-            assert_eq!(rows[k], "0,0,0,0", "list {with_list}: frame {k}");
+        for (k, row) in rows.iter().enumerate().take(11).skip(8) {
+            assert_eq!(row, "0,0,0,0", "list {with_list}: frame {k}");
         }
         let last: Vec<f32> = rows[19].split(',').map(|f| f.parse().unwrap()).collect();
         let (x, y, _, _) = truth(19);

@@ -187,6 +187,9 @@ fn bounds(points: impl Iterator<Item = [f64; 2]>) -> [f64; 4] {
     [x0, y0, x1 - x0, y1 - y0]
 }
 
+/// One image row to render: its index, its gray and depth pixels.
+type Row<'a> = (usize, (&'a mut [u8], &'a mut [u16]));
+
 /// Renders frame `k`: gray and depth (metres * DEPTH_FACTOR).
 pub fn render(k: usize, seed: u64) -> (Vec<u8>, Vec<u16>) {
     let pose = block_pose(k);
@@ -194,12 +197,12 @@ pub fn render(k: usize, seed: u64) -> (Vec<u8>, Vec<u16>) {
     let (cx, cy) = ((WIDTH as f64 - 1.0) / 2.0, (HEIGHT as f64 - 1.0) / 2.0);
     let mut gray = vec![0u8; WIDTH * HEIGHT];
     let mut depth = vec![0u16; WIDTH * HEIGHT];
-    let rows: Vec<(usize, (&mut [u8], &mut [u16]))> = gray
+    let rows: Vec<Row<'_>> = gray
         .chunks_mut(WIDTH)
         .zip(depth.chunks_mut(WIDTH))
         .enumerate()
         .collect();
-    let work = |(y, (g, d)): (usize, (&mut [u8], &mut [u16]))| {
+    let work = |(y, (g, d)): Row<'_>| {
         for x in 0..WIDTH {
             let mut acc = 0.0;
             for (sx, sy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {

@@ -109,6 +109,11 @@ impl<const N: usize> ObjectSlot<N> {
         }
     }
 
+    /// Corners it holds.
+    pub fn corner_count(&self) -> usize {
+        self.corners.len()
+    }
+
     fn lose(&mut self) {
         self.state = ObjectState::Lost;
         self.corners.clear();
