@@ -903,6 +903,22 @@ mod tests {
         assert_eq!(t.output(0).unwrap().redetections, 1);
     }
 
+    /// The RAM of one object of 50 corners at 320x240 (the firmware budget's case): the two
+    /// pyramids and every buffer, all in the resources struct, within 300 KB.
+    #[test]
+    fn resources_of_one_object_at_320x240() {
+        const PYR: crate::config::PyramidConfig = crate::config::PyramidConfig {
+            levels: crate::config::DEFAULT_PYRAMID_LEVELS,
+            scale: crate::config::DEFAULT_PYRAMID_SCALE,
+        };
+        const B: usize = object_pixel_bytes(320, 240, &PYR);
+        // Two pyramids of 76800 + 27648 + 9890 + 3588 pixels and a 640-byte row each.
+        assert_eq!(B, 2 * (76_800 + 27_648 + 9_890 + 3_588 + 640));
+        let bytes = core::mem::size_of::<ObjectResources<50, 1, [u8; B]>>();
+        eprintln!("ObjectResources<50, 1> at 320x240: {bytes} bytes ({B} of pixels)");
+        assert!(bytes < 300_000, "{bytes} bytes");
+    }
+
     #[test]
     fn two_objects_each_in_its_slot() {
         let mut res = resources();
