@@ -137,9 +137,9 @@ pub fn total_rejection(frames: &[FrameRecord]) -> Option<RejectionTally> {
 pub struct RunOptions {
     /// Process at most this many frames.
     pub max_frames: Option<usize>,
-    /// Run the dynamic-point rejection (default true).
+    /// Run the dynamic-point rejection (default true, as the tracker's).
     pub dynamic_rejection: bool,
-    /// The geometric gate (default: the tracker's).
+    /// The geometric gate (default: the tracker's, the 8 px homography gate).
     pub gate: Option<GeometricGate>,
     /// Give the tracker the dataset's masks of moving objects (`mask.txt`) as its dynamic
     /// prior (default false: the masks only measure the rejection).

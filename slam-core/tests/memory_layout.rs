@@ -141,6 +141,7 @@ fn memory_layout_md_states_the_tracker_sizes() {
         ),
     ];
     for (name, a, b) in rows {
+        println!("{name}: {a} / {b}");
         assert_row(path, &doc, name, a, b);
     }
 }

@@ -22,6 +22,17 @@ pub enum GeometricGate {
     Fundamental(RansacConfig),
 }
 
+impl GeometricGate {
+    /// The RANSAC homography gate with an 8 px threshold: loose, since a homography fits a 3-D
+    /// scene under translation only approximately.
+    pub fn homography_default() -> Self {
+        GeometricGate::Homography(RansacConfig {
+            threshold_px: 8.0,
+            ..RansacConfig::default()
+        })
+    }
+}
+
 /// Every parameter of the tracker, each with its default. Start from
 /// [`TrackerConfig::new`] (or [`Default`], for 640x480 frames) and change fields.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,9 +55,9 @@ pub struct TrackerConfig {
     /// Dynamic-point rejection between orientation culling and the gate (default
     /// [`DynamicRejectionConfig::default`]: on).
     pub dynamic: DynamicRejectionConfig,
-    /// Geometric gate (default: RANSAC homography with an 8 px threshold, loose, since a
-    /// homography fits a 3-D scene under translation only approximately; see
-    /// `docs/decisions.md`).
+    /// Geometric gate (default: [`GeometricGate::homography_default`], the RANSAC homography
+    /// with an 8 px threshold, loose, since a homography fits a 3-D scene under translation
+    /// only approximately; see `docs/decisions.md`).
     pub gate: GeometricGate,
     /// PnP RANSAC and refinement (default [`PnpConfig::default`]).
     pub pnp: PnpConfig,
@@ -76,10 +87,7 @@ impl TrackerConfig {
             lk: LkConfig::default(),
             max_angle_change_deg: DEFAULT_MAX_ANGLE_CHANGE_DEG,
             dynamic: DynamicRejectionConfig::default(),
-            gate: GeometricGate::Homography(RansacConfig {
-                threshold_px: 8.0,
-                ..RansacConfig::default()
-            }),
+            gate: GeometricGate::homography_default(),
             pnp: PnpConfig::default(),
             min_inliers: 15,
             keyframe: KeyframePolicy::default(),
