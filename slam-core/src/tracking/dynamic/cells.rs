@@ -43,7 +43,7 @@ impl Default for DynamicCells {
 }
 
 impl DynamicCells {
-    /// No cells (set up with [`DynamicCells::reset`]).
+    /// No cells (set up with [`DynamicCells::begin_frame`]).
     pub const fn new() -> Self {
         Self {
             age: [NEVER; MAX_DYNAMIC_CELLS],

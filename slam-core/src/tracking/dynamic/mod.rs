@@ -57,7 +57,7 @@ pub struct DynamicRejectionConfig {
     /// samples, confidence 0.99.
     pub ransac: RansacConfig,
     /// The epipolar filter's largest point-to-line distance, pixels; 0 turns the RANSAC and
-    /// the filter off. Default 0 (off; `docs/decisions.md` has why), 2 when turned on.
+    /// the filter off. Default 0 (off: `docs/decisions.md` has the measurement; 2 px was tried).
     pub epipolar_threshold_px: f32,
     /// Side of the image cells in which a keyframe takes no keypoint when this frame found a
     /// moving point there, pixels. Default 32.
