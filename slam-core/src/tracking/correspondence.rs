@@ -182,16 +182,8 @@ impl<const N: usize> CorrespondenceSet<N> {
 
     /// The columns a stage reads, with the statuses it writes.
     pub(crate) fn columns_mut(&mut self) -> (Columns<'_>, &mut [bool]) {
-        (
-            Columns {
-                landmark: &self.landmark,
-                keyframe_px: &self.keyframe_px,
-                world: &self.world,
-                current_px: &self.current_px,
-                predicted_px: &self.predicted_px,
-            },
-            &mut self.passed,
-        )
+        let (columns, _, status) = self.columns_scores_mut();
+        (columns, status)
     }
 
     /// The columns a stage reads, with the statuses and the dynamic scores it writes.
