@@ -1,7 +1,7 @@
 //! RANSAC homography against ground truth: points on a plane seen from two camera poses
 //! (exact homography), with pixel noise and a known set of gross outliers.
 
-use slam_core::geometry::homography::fit_dlt;
+use slam_core::geometry::homography::{fit_dlt, fit_dlt_pairs};
 use slam_core::geometry::random::XorShift32;
 use slam_core::geometry::{ransac_homography, Homography, Point2, RansacConfig};
 
@@ -128,4 +128,50 @@ fn degenerate_and_short_inputs_give_no_model() {
     );
     let mut short = vec![false; 2];
     assert!(ransac_homography(&line, &line, &RansacConfig::default(), &mut short).is_err());
+}
+
+/// A fit from a selection of a larger set (the `use_point` filter, as the RANSAC refit uses)
+/// and a fit from the same pairs passed alone must agree, and each must map its own 4 points
+/// onto their partners (within 0.5 px: a near-collinear sample loses a few hundredths of a
+/// pixel to f32, the miscompile cost hundreds). rustc 1.95.0 (LLVM 22.1.2) at opt-level 3 once broke the first when
+/// it was inlined (docs/decisions.md, "A miscompiled homography fit"); this checks it on 200
+/// samples of a 300-point set.
+#[test]
+fn subset_fits_match_their_own_points() {
+    let mut rng = XorShift32::new(11);
+    let h = plane_homography(0.05, [0.1, 0.02, -0.05]);
+    let src: Vec<(f32, f32)> = (0..300)
+        .map(|_| (uniform(&mut rng, 0.0, 640.0), uniform(&mut rng, 0.0, 480.0)))
+        .collect();
+    let dst: Vec<(f32, f32)> = src.iter().map(|&p| h.apply(p).unwrap()).collect();
+    let (sp, dp) = (pts(&src), pts(&dst));
+    let mut checked = 0;
+    for _ in 0..200 {
+        let idx: Vec<usize> = (0..4).map(|_| rng.below(300) as usize).collect();
+        let mut sorted = idx.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        if sorted.len() < 4 {
+            continue;
+        }
+        let selected = fit_dlt(&sp, &dp, |i| idx.contains(&i));
+        let alone = fit_dlt_pairs(sorted.iter().map(|&i| {
+            let ([x, y], [u, v]) = (sp[i].to_f32(), dp[i].to_f32());
+            ((x, y), (u, v))
+        }));
+        let (Some(a), Some(b)) = (selected, alone) else {
+            continue;
+        };
+        checked += 1;
+        for &i in &sorted {
+            let [x, y] = sp[i].to_f32();
+            let [u, v] = dp[i].to_f32();
+            for (name, fit) in [("selected", a), ("alone", b)] {
+                let p = fit.apply((x, y)).unwrap();
+                let e = ((p.0 - u).powi(2) + (p.1 - v).powi(2)).sqrt();
+                assert!(e < 0.5, "{name} fit of {sorted:?}: point {i} off by {e} px");
+            }
+        }
+    }
+    assert!(checked > 150, "only {checked} samples were fitted");
 }

@@ -47,6 +47,16 @@ impl Fundamental {
     }
 }
 
+/// The 8-point fit of one RANSAC sample, from its 8 pairs (`None` when an index is out of
+/// range).
+fn fit_sample(src: &[Point2], dst: &[Point2], idx: &[usize; 8]) -> Option<Fundamental> {
+    let mut sample = [((0.0, 0.0), (0.0, 0.0)); 8];
+    for (s, &i) in sample.iter_mut().zip(idx) {
+        *s = (xy(src.get(i)?), xy(dst.get(i)?));
+    }
+    fit_eight_point_pairs(sample.iter().copied())
+}
+
 /// The normalising similarity of a point set as a matrix (see [`hartley_normaliser`]).
 fn normaliser(pts: impl Iterator<Item = (f32, f32)> + Clone) -> Option<Matrix3<f32>> {
     let (s, cx, cy) = hartley_normaliser(pts)?;
@@ -70,13 +80,26 @@ pub fn fit_eight_point(
     dst: &[Point2],
     use_point: impl Fn(usize) -> bool,
 ) -> Option<Fundamental> {
-    let pairs = || {
+    fit_eight_point_pairs(
         src.iter()
             .zip(dst)
             .enumerate()
             .filter(|(i, _)| use_point(*i))
-            .map(|(_, (a, b))| (xy(a), xy(b)))
-    };
+            .map(|(_, (a, b))| (xy(a), xy(b))),
+    )
+}
+
+/// Least-squares fundamental matrix from correspondences `(x, y) -> (u, v)` in pixels (at
+/// least 8), normalised 8-point algorithm with rank 2 enforced. The RANSAC hypotheses pass
+/// their 8 sample pairs here directly.
+// Not inlined: inlined into `ransac_homography`, rustc 1.95.0 (LLVM 22.1.2) at opt-level 3
+// miscompiled this fit (LLVM's vector-combine pass after SLP); see docs/decisions.md,
+// "A miscompiled homography fit".
+#[inline(never)]
+pub fn fit_eight_point_pairs(
+    pairs: impl Iterator<Item = ((f32, f32), (f32, f32))> + Clone,
+) -> Option<Fundamental> {
+    let pairs = || pairs.clone();
     let t1 = normaliser(pairs().map(|(a, _)| a))?;
     let t2 = normaliser(pairs().map(|(_, b)| b))?;
     // Accumulate A^T A in f64: the entries are products of four coordinates.
@@ -181,7 +204,7 @@ pub fn ransac_fundamental(
     Ok(ransac_loop(
         n,
         cfg,
-        |idx: &[usize; 8]| fit_eight_point(src, dst, |i| idx.contains(&i)),
+        |idx: &[usize; 8]| fit_sample(src, dst, idx),
         |f: &Fundamental, mask: &mut [bool]| score(f, src, dst, t, mask),
         |mask: &[bool]| fit_eight_point(src, dst, |i| mask.get(i).copied().unwrap_or(false)),
         inliers,
@@ -219,7 +242,7 @@ pub fn ransac_fundamental_sampled(
         cfg,
         sample,
         inlier_ratio,
-        |idx: &[usize; 8]| fit_eight_point(src, dst, |i| idx.contains(&i)),
+        |idx: &[usize; 8]| fit_sample(src, dst, idx),
         |f: &Fundamental, mask: &mut [bool]| score(f, src, dst, t, mask),
         |mask: &[bool]| fit_eight_point(src, dst, |i| mask.get(i).copied().unwrap_or(false)),
         inliers,

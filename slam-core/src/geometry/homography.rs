@@ -76,13 +76,26 @@ pub fn fit_dlt(
     dst: &[Point2],
     use_point: impl Fn(usize) -> bool,
 ) -> Option<Homography> {
-    let pairs = || {
+    fit_dlt_pairs(
         src.iter()
             .zip(dst)
             .enumerate()
             .filter(|(i, _)| use_point(*i))
-            .map(|(_, (a, b))| (xy(a), xy(b)))
-    };
+            .map(|(_, (a, b))| (xy(a), xy(b))),
+    )
+}
+
+/// Least-squares homography with `h33 = 1` from correspondences `(x, y) -> (u, v)` in pixels
+/// (at least 4), after Hartley normalisation. The RANSAC hypotheses pass their 4 sample pairs
+/// here directly, so a hypothesis costs 4 points, not a pass over the whole set.
+// Not inlined: inlined into `ransac_homography`, rustc 1.95.0 (LLVM 22.1.2) at opt-level 3
+// miscompiled this fit (LLVM's vector-combine pass after SLP); see docs/decisions.md,
+// "A miscompiled homography fit".
+#[inline(never)]
+pub fn fit_dlt_pairs(
+    pairs: impl Iterator<Item = ((f32, f32), (f32, f32))> + Clone,
+) -> Option<Homography> {
+    let pairs = || pairs.clone();
     let (s1, c1x, c1y) = hartley_normaliser(pairs().map(|(a, _)| a))?;
     let (s2, c2x, c2y) = hartley_normaliser(pairs().map(|(_, b)| b))?;
     let mut ata = [[0f32; 8]; 8];
@@ -148,6 +161,31 @@ fn area2(a: (f32, f32), b: (f32, f32), c: (f32, f32)) -> f32 {
     ((b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0)).abs()
 }
 
+/// The exact homography of one RANSAC sample of 4 correspondences, fitted from those 4 pairs
+/// alone; `None` when an index is out of range or when three of the points, in either image,
+/// are nearly collinear.
+fn sample_hypothesis(src: &[Point2], dst: &[Point2], idx: &[usize; 4]) -> Option<Homography> {
+    let mut sample = [((0.0, 0.0), (0.0, 0.0)); 4];
+    for (s, &i) in sample.iter_mut().zip(idx) {
+        *s = (xy(src.get(i)?), xy(dst.get(i)?));
+    }
+    // The four triangles, each leaving one point out.
+    for skip in 0..4 {
+        let mut tri = sample
+            .iter()
+            .enumerate()
+            .filter(|&(k, _)| k != skip)
+            .map(|(_, s)| *s);
+        let (Some(a), Some(b), Some(c)) = (tri.next(), tri.next(), tri.next()) else {
+            return None;
+        };
+        if area2(a.0, b.0, c.0) < 1e-3 || area2(a.1, b.1, c.1) < 1e-3 {
+            return None;
+        }
+    }
+    fit_dlt_pairs(sample.iter().copied())
+}
+
 /// Number of points whose transfer error under `h` is below the threshold; marks them.
 fn score(h: &Homography, src: &[Point2], dst: &[Point2], t2: f32, mask: &mut [bool]) -> usize {
     let mut n = 0;
@@ -184,28 +222,10 @@ pub fn ransac_homography(
         return Ok(None);
     }
     let t2 = cfg.threshold_px * cfg.threshold_px;
-    let hypothesis = |idx: &[usize; 4]| {
-        let p = |i: usize| src.get(idx[i]).map_or((0.0, 0.0), xy);
-        let q = |i: usize| dst.get(idx[i]).map_or((0.0, 0.0), xy);
-        let degenerate = (0..4).any(|skip| {
-            let tri: [usize; 3] = match skip {
-                0 => [1, 2, 3],
-                1 => [0, 2, 3],
-                2 => [0, 1, 3],
-                _ => [0, 1, 2],
-            };
-            area2(p(tri[0]), p(tri[1]), p(tri[2])) < 1e-3
-                || area2(q(tri[0]), q(tri[1]), q(tri[2])) < 1e-3
-        });
-        if degenerate {
-            return None;
-        }
-        fit_dlt(src, dst, |i| idx.contains(&i))
-    };
     Ok(ransac_loop(
         n,
         cfg,
-        hypothesis,
+        |idx: &[usize; 4]| sample_hypothesis(src, dst, idx),
         |h: &Homography, mask: &mut [bool]| score(h, src, dst, t2, mask),
         |mask: &[bool]| fit_dlt(src, dst, |i| mask.get(i).copied().unwrap_or(false)),
         inliers,
