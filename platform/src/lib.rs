@@ -14,6 +14,8 @@
 //!   the dense cloud and its voxel filter.
 //! - [`output`]: output files written whole or not at all (temporary name, then rename), and
 //!   output paths checked before the work.
+//! - [`object`]: object tracking on OTB/TLP sequences (`slam track-object`): box files, the
+//!   OTB metrics, the run of the core's object tracker.
 //! - [`pose`]: the core's poses as host isometries and back.
 //! - [`synth`]: synthetic TUM RGB-D sequences with exact ground truth (`slam synth`).
 //!
@@ -28,6 +30,7 @@ pub mod eval;
 pub mod export;
 pub mod image;
 pub mod mapping;
+pub mod object;
 pub mod output;
 pub mod pose;
 pub mod rejection;

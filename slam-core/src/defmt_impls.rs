@@ -15,6 +15,9 @@ use crate::geometry::fundamental::Fundamental;
 use crate::geometry::se3::Pose;
 use crate::image::{DepthView, FrameAccess, ImageView, ImageViewMut, Pyramid};
 use crate::map::octree::{Leaves, Octree, SliceSink, UpdateSet};
+use crate::object::corners::CornerScratch;
+use crate::object::tracker::ObjectSlot;
+use crate::object::{ObjectResources, ObjectTracker, TemplateRedetector};
 use crate::tracking::correspondence::CorrespondenceSet;
 use crate::tracking::dynamic::{DynamicState, GridCandidates, VotingScratch};
 use crate::tracking::keyframe::{Keyframe, Keyframes};
@@ -156,6 +159,53 @@ impl<const N: usize, const K: usize, const C: usize, S> Format for TrackerResour
             K,
             C,
             core::mem::size_of::<S>()
+        );
+    }
+}
+
+impl Format for CornerScratch {
+    fn format(&self, f: Formatter<'_>) {
+        write!(f, "CornerScratch");
+    }
+}
+
+impl<const M: usize> Format for TemplateRedetector<M> {
+    fn format(&self, f: Formatter<'_>) {
+        let learnt = (0..M).filter(|&i| self.has_template(i)).count();
+        write!(f, "TemplateRedetector {{ {}/{} templates }}", learnt, M);
+    }
+}
+
+impl<const N: usize> Format for ObjectSlot<N> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "ObjectSlot {{ {} corners of {} }}",
+            self.corner_count(),
+            N
+        );
+    }
+}
+
+impl<const N: usize, const M: usize, S> Format for ObjectResources<N, M, S> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "ObjectResources {{ N {}, M {}, {} pixel storage bytes }}",
+            N,
+            M,
+            core::mem::size_of::<S>()
+        );
+    }
+}
+
+impl<const N: usize, const M: usize> Format for ObjectTracker<'_, N, M> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "ObjectTracker {{ frame {}, {} objects }}",
+            self.frame(),
+            M
         );
     }
 }
@@ -347,4 +397,24 @@ fn every_public_type_is_format() {
     is_format::<tracking::relocalise::RelocaliseParams<'static>>();
     is_format::<tracking::resources::TrackerResources<4, 2, 4, [u8; 0]>>();
     is_format::<tracking::Tracker<'static, 4, 2, 4>>();
+    is_format::<object::config::ObjectConfig>();
+    is_format::<object::corners::CornerConfig>();
+    is_format::<object::corners::CornerScratch>();
+    is_format::<object::detector::ObjectBox>();
+    is_format::<object::detector::PixelRect>();
+    is_format::<object::detector::NoDetector>();
+    is_format::<object::detector::BoxList<'static>>();
+    is_format::<object::redetect::RedetectConfig>();
+    is_format::<object::redetect::TemplateRedetector<2>>();
+    is_format::<object::repurify::RepurifyConfig>();
+    is_format::<object::repurify::Refine>();
+    is_format::<object::repurify::Repurified>();
+    is_format::<object::similarity::Similarity>();
+    is_format::<object::similarity::SimilarityFit>();
+    is_format::<object::tracker::ObjectState>();
+    is_format::<object::tracker::TrackedCorner>();
+    is_format::<object::tracker::ObjectSlot<4>>();
+    is_format::<object::tracker::ObjectOutput>();
+    is_format::<object::tracker::ObjectResources<4, 2, [u8; 0]>>();
+    is_format::<object::tracker::ObjectTracker<'static, 4, 2>>();
 }

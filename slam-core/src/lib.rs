@@ -101,6 +101,7 @@ pub mod flow;
 pub mod geometry;
 pub mod image;
 pub mod map;
+pub mod object;
 pub mod sensor;
 pub mod tracking;
 

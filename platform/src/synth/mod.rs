@@ -6,9 +6,12 @@
 //! size and a seed. [`render`] ray-casts it analytically along the camera [`trajectory`];
 //! [`depth`] turns true depths into Kinect-like measurements; [`writer`] writes `rgb/`, `depth/`,
 //! `mask/`, the lists, `groundtruth.txt` and `camera.txt`; [`preview`] draws a contact sheet.
+//! The `block` preset ([`block`]) is the object-tracking case instead: a still camera, a
+//! textured block moving in front of it, an occluder; it writes an OTB folder.
 //! Everything is a function of the scene, the seed and the frame index, so the output does not
 //! depend on the number of threads.
 
+pub mod block;
 pub mod depth;
 pub mod noise;
 pub mod preview;

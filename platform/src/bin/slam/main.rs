@@ -1,10 +1,11 @@
-//! The `slam` command: `slam run`, `slam eval GT EST`, `slam info DIR`, `slam synth` and
-//! `slam map`.
+//! The `slam` command: `slam run`, `slam eval GT EST`, `slam info DIR`, `slam synth`,
+//! `slam map`, `slam sweep` and `slam track-object`.
 
 mod dataset_args;
 mod stderr;
 mod sweep;
 mod synth;
+mod track_object;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -52,6 +53,9 @@ enum Command {
     /// Render and track synthetic presets over many seeds and sizes: ATE median, worst and
     /// spread, frames lost, wrong poses and jumps per preset (a benchmark).
     Sweep(sweep::SweepArgs),
+    /// Track an object in an OTB/TLP sequence folder (corners in its box, LK with
+    /// re-purification, re-detection): boxes per frame, precision@20px, success AUC, time.
+    TrackObject(track_object::TrackObjectArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -685,6 +689,7 @@ fn main() -> ExitCode {
         Command::Run(a) => run(a),
         Command::Map(a) => map(a),
         Command::Sweep(a) => sweep::run(a),
+        Command::TrackObject(a) => track_object::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

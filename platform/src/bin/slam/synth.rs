@@ -15,7 +15,8 @@ use crate::stderr::{print_warnings, progress_bar};
 /// Arguments of `slam synth`.
 #[derive(Debug, Clone, Args)]
 pub struct SynthArgs {
-    /// Built-in scene: room-static, room-dynamic or corridor-fast.
+    /// Built-in scene: room-static, room-dynamic, corridor-fast, or block (object tracking:
+    /// an OTB folder with the block's box, 6-DoF pose and vertices per frame).
     #[arg(long, value_name = "NAME", conflicts_with = "scene")]
     pub preset: Option<String>,
     /// Scene file (TOML), e.g. an edited copy of a preset (see --print-scene).
@@ -71,7 +72,19 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         for (name, what, _) in PRESETS {
             let _ = writeln!(stdout, "{name:14} {what}");
         }
+        let _ = writeln!(
+            stdout,
+            "{:14} a still camera, a textured block moving in front of it, an occluder passing (an OTB folder for slam track-object)",
+            "block"
+        );
         return Ok(());
+    }
+    if args
+        .preset
+        .as_deref()
+        .is_some_and(|p| p.eq_ignore_ascii_case("block"))
+    {
+        return block(args);
     }
     let mut scene = match (&args.preset, &args.scene) {
         (Some(p), _) => Scene::preset(p)?,
@@ -149,5 +162,29 @@ pub fn run(args: &SynthArgs) -> Result<()> {
     if let Some(p) = &args.preview {
         let _ = writeln!(stdout, "preview {}", p.display());
     }
+    Ok(())
+}
+
+/// `slam synth --preset block`: the object-tracking sequence (see `platform::synth::block`).
+fn block(args: &SynthArgs) -> Result<()> {
+    let out = args
+        .out
+        .clone()
+        .ok_or_else(|| Error::data("slam synth needs --out DIR"))?;
+    if args.width.is_some() || args.height.is_some() || args.scene.is_some() {
+        return Err(Error::data(
+            "slam synth --preset block: the block preset is 640x480 and takes no --width, --height or --scene",
+        ));
+    }
+    let t = std::time::Instant::now();
+    platform::synth::block::write_block_sequence(&out, args.frames, args.seed)?;
+    let mut stdout = std::io::stdout().lock();
+    let _ = writeln!(
+        stdout,
+        "wrote {} frames 640x480 of the block preset to {} in {:.2} s",
+        args.frames,
+        out.display(),
+        t.elapsed().as_secs_f64()
+    );
     Ok(())
 }
