@@ -17,6 +17,8 @@
 //! - [`object`]: object tracking on OTB/TLP sequences (`slam track-object`): box files, the
 //!   OTB metrics, the run of the core's object tracker.
 //! - [`pose`]: the core's poses as host isometries and back.
+//! - [`profile`]: the tracker profiles of `slam run --profile` (the host's full tracker, or the
+//!   firmware's embedded one on frames scaled to 320x240).
 //! - [`synth`]: synthetic TUM RGB-D sequences with exact ground truth (`slam synth`).
 //!
 //! Errors ([`Error`]) name the file, the line and what was expected; problems that can be worked
@@ -33,6 +35,7 @@ pub mod mapping;
 pub mod object;
 pub mod output;
 pub mod pose;
+pub mod profile;
 pub mod rejection;
 pub mod run;
 pub mod sweep;

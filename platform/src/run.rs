@@ -23,6 +23,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use slam_core::image::{Copied, DepthView, Frame, ImageView};
+use slam_core::tracking::embedded::{
+    embedded_config, EMBEDDED_CANDIDATES, EMBEDDED_KEYFRAMES, EMBEDDED_MAX_POINTS,
+};
 use slam_core::tracking::{tracker_pixel_bytes, GeometricGate, MaskPrior};
 use slam_core::{
     Clock, FrameOutput, PinholeCamera, Tracker, TrackerConfig, TrackerResources, TrackingState,
@@ -33,6 +36,9 @@ use crate::error::{shown, Error, Result};
 use crate::eval::{evaluate, EvalOptions, EvalReport};
 use crate::output::Staged;
 use crate::pose::isometry_from_pose;
+use crate::profile::{
+    embedded_factor, halve_depth_mm, halve_gray, halve_mask, scaled_camera, Profile,
+};
 use crate::rejection::{MaskList, RejectionTally};
 use crate::trajectory::{StampedPose, Trajectory};
 
@@ -152,6 +158,9 @@ pub struct RunOptions {
     pub cell_memory_frames: Option<u8>,
     /// Neighbouring cells a marked cell also keeps free (default: the tracker's).
     pub cell_dilation: Option<u8>,
+    /// The tracker: the host's full one (default), or the firmware's embedded one on frames
+    /// scaled to 320x240 ([`crate::profile`]).
+    pub profile: Profile,
 }
 
 impl Default for RunOptions {
@@ -164,14 +173,19 @@ impl Default for RunOptions {
             keep_points: false,
             cell_memory_frames: None,
             cell_dilation: None,
+            profile: Profile::Full,
         }
     }
 }
 
 impl RunOptions {
     /// The tracker configuration for `width x height` frames.
+    /// For the embedded profile the base is `embedded_config()` (320x240) whatever the size.
     pub fn tracker_config(&self, width: usize, height: usize) -> TrackerConfig {
-        let mut cfg = TrackerConfig::new(width, height);
+        let mut cfg = match self.profile {
+            Profile::Full => TrackerConfig::new(width, height),
+            Profile::Embedded => embedded_config(),
+        };
         cfg.dynamic.enabled = self.dynamic_rejection;
         if let Some(m) = self.cell_memory_frames {
             cfg.dynamic.cell_memory_frames = m;
@@ -243,7 +257,6 @@ pub fn run_dataset(
 ) -> Result<RunSummary> {
     let max_frames = options.max_frames;
     let cam = &dataset.camera;
-    let (w, h) = (cam.width as usize, cam.height as usize);
     let mut warnings = Vec::new();
     if cam.distortion.iter().any(|&d| d != 0.0) {
         warnings.push(format!(
@@ -255,7 +268,17 @@ pub fn run_dataset(
     }
     untrackable(dataset)?;
     dataset.check_camera()?;
+    // The embedded profile halves 640x480 frames on the way in.
+    let factor = match options.profile {
+        Profile::Full => 1,
+        Profile::Embedded => {
+            embedded_factor(cam.width, cam.height, &shown(&dataset.root).to_string())?
+        }
+    };
+    let cam = &scaled_camera(cam, factor);
     let camera = PinholeCamera::new(cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    let (full_w, full_h) = (w * factor, h * factor);
     let n = max_frames.unwrap_or(usize::MAX).min(dataset.len());
     let mut depth_mm: Vec<u16> = Vec::new();
     let masks = MaskList::open(&dataset.root)?;
@@ -296,12 +319,21 @@ pub fn run_dataset(
             }
             None => None,
         };
+        if factor == 1 {
+            return Ok(HostFrame {
+                stamp: f.stamp,
+                gray: f.gray.data,
+                depth,
+                depth_units_per_metre: 1000,
+                mask,
+            });
+        }
         Ok(HostFrame {
             stamp: f.stamp,
-            gray: f.gray.data,
-            depth,
+            gray: halve_gray(&f.gray.data, full_w, full_h),
+            depth: depth.map(|d| halve_depth_mm(&d, full_w, full_h)),
             depth_units_per_metre: 1000,
-            mask,
+            mask: mask.map(|m| halve_mask(&m, full_w, full_h)),
         })
     };
     let place =
@@ -314,7 +346,11 @@ pub fn run_dataset(
         mask_prior: options.mask_prior,
         keep_points: options.keep_points,
     };
-    let tracked = track_frames(camera, options.tracker_config(w, h), n, source, progress)?;
+    let cfg = options.tracker_config(w, h);
+    let tracked = match options.profile {
+        Profile::Full => track_frames(camera, cfg, n, source, progress)?,
+        Profile::Embedded => track_frames_embedded(camera, cfg, n, source, progress)?,
+    };
     let Tracked {
         frames,
         trajectory,
@@ -500,18 +536,50 @@ pub fn track_frames(
     source: FrameSource<'_>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Tracked> {
+    let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(cfg.width, cfg.height, &cfg.pyramid)];
+    let mut resources = Box::new(HostResources::with_pixels(pixels));
+    let tracker: HostTracker<'_> = Tracker::new(&mut resources, cfg, camera)
+        .map_err(|e| Error::data(format!("{}: {e}", source.name)))?;
+    track_with(tracker, n, source, progress)
+}
+
+/// The embedded tracker's buffers (the firmware's capacities), pixel storage on the heap.
+pub type EmbeddedHostResources =
+    TrackerResources<EMBEDDED_MAX_POINTS, EMBEDDED_KEYFRAMES, EMBEDDED_CANDIDATES, Vec<u8>>;
+
+/// [`track_frames`] with the firmware's tracker (`slam_core::tracking::embedded`: its
+/// capacities, `cfg` normally `embedded_config()`), frames copied in: the same arithmetic
+/// as the firmware's in-place tracker on the same frames.
+pub fn track_frames_embedded(
+    camera: PinholeCamera,
+    cfg: TrackerConfig,
+    n: usize,
+    source: FrameSource<'_>,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Tracked> {
+    let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(cfg.width, cfg.height, &cfg.pyramid)];
+    let mut resources = Box::new(EmbeddedHostResources::with_pixels(pixels));
+    let tracker: Tracker<'_, EMBEDDED_MAX_POINTS, EMBEDDED_KEYFRAMES, EMBEDDED_CANDIDATES> =
+        Tracker::new(&mut resources, cfg, camera)
+            .map_err(|e| Error::data(format!("{}: {e}", source.name)))?;
+    track_with(tracker, n, source, progress)
+}
+
+/// The frame loop of [`track_frames`] over any tracker that copies its frames in.
+fn track_with<const N: usize, const K: usize, const C: usize>(
+    mut tracker: Tracker<'_, N, K, C, Copied>,
+    n: usize,
+    source: FrameSource<'_>,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Tracked> {
     let FrameSource {
-        name,
+        name: _,
         load,
         place,
         mask_prior,
         keep_points,
     } = source;
-    let (w, h) = (cfg.width, cfg.height);
-    let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(w, h, &cfg.pyramid)];
-    let mut resources = Box::new(HostResources::with_pixels(pixels));
-    let mut tracker: HostTracker<'_> = Tracker::new(&mut resources, cfg, camera)
-        .map_err(|e| Error::data(format!("{name}: {e}")))?;
+    let (w, h) = (tracker.config().width, tracker.config().height);
     let mut clock = HostClock(Instant::now());
     let mut frames = Vec::with_capacity(n);
     let mut poses = Vec::new();

@@ -128,9 +128,23 @@ struct RunArgs {
     /// landmark, x, y, score, fate, on_mask).
     #[arg(long, value_name = "FILE.csv")]
     dynamic_points: Option<PathBuf>,
+    /// The tracker: `full`, the host's at the dataset's size, or `embedded`, the Cortex-M7
+    /// firmware's (320x240, 200 points per keyframe, 2 keyframes, 7x7 LK window), on frames
+    /// scaled to 320x240 (640x480 datasets are halved, intrinsics too).
+    #[arg(long, value_enum, default_value_t = ProfileArg::Full)]
+    profile: ProfileArg,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
+}
+
+/// `--profile`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ProfileArg {
+    /// The host tracker at the dataset's size.
+    Full,
+    /// The firmware's tracker at 320x240.
+    Embedded,
 }
 
 /// `--dynamic-rejection`.
@@ -444,6 +458,10 @@ fn run(args: &RunArgs) -> Result<()> {
         keep_points: args.dynamic_points.is_some(),
         cell_memory_frames: args.dynamic_cell_memory,
         cell_dilation: args.dynamic_cell_dilation,
+        profile: match args.profile {
+            ProfileArg::Full => platform::profile::Profile::Full,
+            ProfileArg::Embedded => platform::profile::Profile::Embedded,
+        },
     };
     let summary =
         platform::run::run_dataset(&dataset, &options, &mut |i, _| bar.set_position(i as u64))?;
@@ -471,6 +489,10 @@ fn run(args: &RunArgs) -> Result<()> {
         by_epipolar += c.after_voting.saturating_sub(c.after_epipolar);
     }
     let rejection = summary.rejection();
+    let profile_name = match args.profile {
+        ProfileArg::Full => "full",
+        ProfileArg::Embedded => "embedded (320x240, the firmware's tracker)",
+    };
     if args.json {
         let mut j = serde_json::json!({
             "dataset": dataset.root.display().to_string(),
@@ -479,6 +501,7 @@ fn run(args: &RunArgs) -> Result<()> {
             "lost": summary.lost(),
             "keyframes": summary.keyframes.len(),
             "time_per_frame_ms": { "median": median, "p99": p99 },
+            "profile": profile_name,
             "dynamic_rejection": {
                 "enabled": options.dynamic_rejection,
                 "removed": { "prior": by_prior, "voting": by_voting, "epipolar": by_epipolar },
@@ -505,7 +528,7 @@ fn run(args: &RunArgs) -> Result<()> {
         emit(&format!("{j:#}\n"))
     } else {
         let mut s = format!(
-            "dataset           {}\nframes            {n} ({tracked} with a pose, {} lost)\nkeyframes         {}\ntime per frame    median {median:.2} ms, p99 {p99:.2} ms\n",
+            "dataset           {}\nprofile           {profile_name}\nframes            {n} ({tracked} with a pose, {} lost)\nkeyframes         {}\ntime per frame    median {median:.2} ms, p99 {p99:.2} ms\n",
             dataset.root.display(),
             summary.lost(),
             summary.keyframes.len()
