@@ -1,11 +1,14 @@
 #!/usr/bin/env python3
-"""Checks the Cortex-M7 firmware against budgets.toml.
+"""Checks a Cortex-M7 firmware against budgets.toml.
 
-Usage: .ci/check-budgets.py BUDGETS_TOML RUN_LOG FIRMWARE_OUT
+Usage: .ci/check-budgets.py BUDGETS_TOML RUN_LOG FIRMWARE_OUT [TABLE]
 
 RUN_LOG is what examples/firmware-m7/run.sh printed (its `sizes .text=.. ...` line);
-FIRMWARE_OUT is what the firmware printed (its `summary ...` line). Prints a table of measured
-against allowed and the goal, and exits 1 when any figure is above its limit (or missing).
+FIRMWARE_OUT is what the firmware printed (its `summary ...` line). TABLE names the table of
+BUDGETS_TOML that holds this firmware's figures: none (the default) for the top level, the
+RGB-D tracker firmware `firmware-m7`; `object` for the object tracker firmware `object-m7`.
+Prints a table of measured against allowed and the goal, and exits 1 when any figure is above
+its limit (or missing), or when the table has a figure this script does not measure.
 """
 import re
 import sys
@@ -21,12 +24,24 @@ def fields(path, prefix):
     sys.exit(f"check-budgets: {path}: no line starting with '{prefix}'")
 
 
+# Tables of budgets.toml that hold another firmware's figures (skipped at the top level).
+FIRMWARE_TABLES = ("object",)
+
+
 def main():
-    if len(sys.argv) != 4:
+    if len(sys.argv) not in (4, 5):
         sys.exit(__doc__)
-    budgets_path, log_path, out_path = sys.argv[1:]
+    budgets_path, log_path, out_path = sys.argv[1:4]
+    table = sys.argv[4] if len(sys.argv) == 5 else None
     with open(budgets_path, "rb") as f:
         budgets = tomllib.load(f)
+    if table is None:
+        budgets = {k: v for k, v in budgets.items() if k not in FIRMWARE_TABLES}
+    else:
+        if table not in FIRMWARE_TABLES or not isinstance(budgets.get(table), dict):
+            sys.exit(f"check-budgets: {budgets_path}: no firmware table [{table}]")
+        budgets = budgets[table]
+        budgets_path = f"{budgets_path} [{table}]"
     sizes, _ = fields(log_path, "sizes ")
     summary, _ = fields(out_path, "summary ")
     try:

@@ -1,14 +1,16 @@
 #!/usr/bin/env bash
-# Renders the embedded RGB-D recording (our synthetic renderer, on the host), builds the
-# Cortex-M7 tracker firmware, prints its section sizes, runs it under QEMU (mps2-an500,
-# -icount shift=0) and writes what it printed to OUT_FILE. Exits non-zero when the build fails,
-# the firmware panics, faults, exits with failure, hangs past the timeout, or prints no
-# `summary frames=...` line.
+# Renders the embedded recording (our synthetic renderer, on the host), builds one of the
+# Cortex-M7 firmware binaries (FW_BIN: the RGB-D tracker `firmware-m7`, or the object tracker
+# `object-m7`), prints its section sizes, runs it under QEMU (mps2-an500, -icount shift=0) and
+# writes what it printed to OUT_FILE. Exits non-zero when the build fails, the firmware panics,
+# faults, exits with failure, hangs past the timeout, or prints no `summary frames=...` line.
 #
 # Usage: examples/firmware-m7/run.sh [OUT_FILE]   (relative to the current directory;
-#        default: target/firmware-m7.out in this folder)
+#        default: target/$FW_BIN.out in this folder)
 #
 # Environment (all optional):
+#   FW_BIN             the binary: firmware-m7 (default; the RGB-D tracker over room-static) or
+#                      object-m7 (the object tracker over the block preset).
 #   RUSTC              compiler to build with; default /usr/bin/rustc (Debian's rustc-web) when
 #                      it exists, else `rustc`. When the target's `core` is not installed in
 #                      that compiler's sysroot, core is built from source (-Zbuild-std=core,
@@ -18,19 +20,23 @@
 #   FW_FEATURES        cargo features of the firmware, e.g. `selftest-panic` (see Cargo.toml).
 #   FW_DENY_WARNINGS   1 to build with `-D warnings` (CI does).
 #   FW_TARGET_DIR      cargo target directory (default target/ in this folder).
-#   FW_RECORDING_DIR   where the recording is rendered (default target/recording in this
-#                      folder); FW_FRAMES frames (default 30) of room-static at 320x240.
+#   FW_RECORDING_DIR   where firmware-m7's recording is rendered (default target/recording in
+#                      this folder): FW_FRAMES frames (default 30) of room-static at 320x240.
+#   FW_OBJECT_RECORDING_DIR  where object-m7's recording is rendered (default
+#                      target/object-recording): FW_FRAMES frames (default 40) of the block
+#                      preset at 320x240 and the initial box.
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
-out_file="${1:-$here/target/firmware-m7.out}"
+bin="${FW_BIN:-firmware-m7}"
+out_file="${1:-$here/target/$bin.out}"
 [[ "$out_file" == /* ]] || out_file="$PWD/$out_file" # relative to the caller's directory
 cd "$here"
 
 target=thumbv7em-none-eabihf
 timeout_s="${FW_TIMEOUT:-120}"
 export CARGO_TARGET_DIR="${FW_TARGET_DIR:-$here/target}"
-elf="$CARGO_TARGET_DIR/$target/release/firmware-m7"
+elf="$CARGO_TARGET_DIR/$target/release/$bin"
 
 die() {
     echo "run.sh: error: $*" >&2
@@ -42,10 +48,20 @@ for tool in cargo ld.lld qemu-system-arm timeout; do
 done
 
 # The recording, rendered with the host toolchain before RUSTC is set for the firmware.
-export FW_RECORDING_DIR="${FW_RECORDING_DIR:-$here/target/recording}"
-echo "run.sh: rendering the recording into $FW_RECORDING_DIR"
-(cd "$here/../.." && env -u CARGO_TARGET_DIR -u RUSTC cargo run --quiet --release --example firmware_recording -- \
-    "$FW_RECORDING_DIR" "${FW_FRAMES:-30}") || die "rendering the recording failed"
+case "$bin" in
+firmware-m7)
+    export FW_RECORDING_DIR="${FW_RECORDING_DIR:-$here/target/recording}"
+    rec_dir="$FW_RECORDING_DIR" example=firmware_recording frames="${FW_FRAMES:-30}"
+    ;;
+object-m7)
+    export FW_OBJECT_RECORDING_DIR="${FW_OBJECT_RECORDING_DIR:-$here/target/object-recording}"
+    rec_dir="$FW_OBJECT_RECORDING_DIR" example=object_firmware_recording frames="${FW_FRAMES:-40}"
+    ;;
+*) die "FW_BIN=$bin: expected firmware-m7 or object-m7" ;;
+esac
+echo "run.sh: rendering the recording of $bin into $rec_dir"
+(cd "$here/../.." && env -u CARGO_TARGET_DIR -u RUSTC cargo run --quiet --release --example "$example" -- \
+    "$rec_dir" "$frames") || die "rendering the recording failed"
 
 if [[ -z "${RUSTC:-}" ]]; then
     if [[ -x /usr/bin/rustc ]]; then RUSTC=/usr/bin/rustc; else RUSTC=rustc; fi
@@ -53,7 +69,7 @@ fi
 export RUSTC
 echo "run.sh: compiler: $("$RUSTC" --version)"
 
-cargo_args=(build --release --target "$target")
+cargo_args=(build --release --target "$target" --bin "$bin")
 libdir="$("$RUSTC" --print target-libdir --target "$target")"
 if compgen -G "$libdir/libcore-*.rlib" >/dev/null; then
     echo "run.sh: using the installed $target core library"

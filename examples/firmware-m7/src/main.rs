@@ -20,13 +20,15 @@
 #![no_std]
 #![no_main]
 
+mod board;
 #[cfg(feature = "profile")]
 mod profile;
 mod stack;
 mod timer;
 
-use cortex_m_rt::{entry, exception, ExceptionFrame};
-use cortex_m_semihosting::{debug, hprintln};
+use board::{calibrate, fail, selftest, InstructionClock};
+use cortex_m_rt::entry;
+use cortex_m_semihosting::hprintln;
 use slam_core::conformance::FrameReport;
 use slam_core::sensor::memory::MemorySource;
 use slam_core::tracking::embedded::{
@@ -40,22 +42,6 @@ mod recording {
 
 /// Most frames the summary keeps instruction counts of.
 const MAX_FRAMES: usize = 256;
-
-/// The tracker's clock: instructions, read from timer 0 (`-icount shift=0`: 1 ns each).
-struct InstructionClock {
-    per_tick: u64,
-    last: u32,
-    total: u64,
-}
-
-impl Clock for InstructionClock {
-    fn now_ns(&mut self) -> u64 {
-        let v = timer::now();
-        self.total += u64::from(timer::ticks_between(self.last, v)) * self.per_tick;
-        self.last = v;
-        self.total
-    }
-}
 
 #[entry]
 fn main() -> ! {
@@ -90,11 +76,7 @@ fn main() -> ! {
             fail()
         }
     };
-    let mut clock = InstructionClock {
-        per_tick: u64::from(per_tick),
-        last: timer::now(),
-        total: 0,
-    };
+    let mut clock = InstructionClock::start(per_tick);
     #[cfg(feature = "profile")]
     profile::run(&source, &mut clock, &[0, 11, 23]);
     let (mut frames, mut lost) = (0usize, 0usize);
@@ -140,10 +122,7 @@ fn main() -> ! {
         }
         frames += 1;
     }
-    let counts = &mut INSTRUCTIONS[..frames.min(MAX_FRAMES)];
-    counts.sort_unstable();
-    let median = counts.get(counts.len() / 2).copied().unwrap_or(0);
-    let max = counts.last().copied().unwrap_or(0);
+    let (median, max) = board::median_max(&mut INSTRUCTIONS[..frames.min(MAX_FRAMES)]);
     hprintln!(
         "summary frames={} tracked={} lost={} instructions_median={} instructions_max={} stack_peak_bytes={}",
         frames,
@@ -157,76 +136,5 @@ fn main() -> ! {
         hprintln!("firmware error: the recording has no frames");
         fail()
     }
-    debug::exit(debug::EXIT_SUCCESS);
-    halt()
-}
-
-/// Calibrates the timer and prints the calibration; `None` when ticks do not grow linearly with
-/// the instruction count (QEMU started without `-icount shift=0`, or real hardware).
-fn calibrate() -> Option<u32> {
-    let cal = timer::calibrate();
-    let ipt = cal.instructions_per_tick;
-    let mut max_dev: u64 = 0;
-    for (&n, &t) in cal.iterations.iter().zip(cal.ticks.iter()) {
-        let instructions = 2 * u64::from(n);
-        let predicted = u64::from(t) * u64::from(ipt);
-        max_dev = max_dev.max(predicted.abs_diff(instructions));
-        hprintln!(
-            "calibration_loop iterations={} instructions={} ticks={} ticks_x_ipt={}",
-            n,
-            instructions,
-            t,
-            predicted
-        );
-    }
-    hprintln!(
-        "calibration timer=cmsdk_apb_timer0@0x40000000 instructions_per_tick={} max_deviation_instructions={}",
-        ipt,
-        max_dev
-    );
-    // Quantisation is one tick; allow two for the reads around the loop.
-    if ipt == 0 || max_dev > 2 * u64::from(ipt) {
-        hprintln!("firmware error: timer ticks are not linear in instructions (run QEMU with -icount shift=0)");
-        return None;
-    }
-    Some(ipt)
-}
-
-/// Deliberate failures, so that CI can check that run.sh reports them.
-fn selftest() {
-    #[cfg(feature = "selftest-panic")]
-    panic!("selftest-panic: deliberate panic");
-    #[cfg(feature = "selftest-fault")]
-    cortex_m::asm::udf();
-    #[cfg(feature = "selftest-hang")]
-    halt();
-}
-
-fn halt() -> ! {
-    loop {
-        cortex_m::asm::nop();
-    }
-}
-
-fn fail() -> ! {
-    debug::exit(debug::EXIT_FAILURE);
-    halt()
-}
-
-#[panic_handler]
-fn panic(info: &core::panic::PanicInfo) -> ! {
-    hprintln!("firmware panic: {}", info);
-    fail()
-}
-
-#[exception]
-unsafe fn HardFault(ef: &ExceptionFrame) -> ! {
-    hprintln!("firmware hard fault: {:?}", ef);
-    fail()
-}
-
-#[exception]
-unsafe fn DefaultHandler(irqn: i16) {
-    hprintln!("firmware unexpected exception {}", irqn);
-    fail()
+    board::succeed()
 }

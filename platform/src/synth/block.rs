@@ -154,10 +154,55 @@ fn shade(
     (g, BACKGROUND_Z)
 }
 
-/// The image position of camera point `p`.
+/// The still camera of a rendering: `width x height` pixels, the focal length scaled from
+/// [`FOCAL`] at [`WIDTH`] (the same field of view at every size), the principal point at the
+/// image centre.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct View {
+    /// Width, pixels.
+    pub width: usize,
+    /// Height, pixels.
+    pub height: usize,
+    /// Focal length, pixels.
+    pub focal: f64,
+}
+
+impl View {
+    /// The preset's own 640x480 camera.
+    pub const FULL: View = View {
+        width: WIDTH,
+        height: HEIGHT,
+        focal: FOCAL,
+    };
+
+    /// The camera of the same field of view at `width x height` (the firmware renders at
+    /// 320x240, focal 262.5).
+    pub fn scaled(width: usize, height: usize) -> View {
+        View {
+            width,
+            height,
+            focal: FOCAL * width as f64 / WIDTH as f64,
+        }
+    }
+
+    /// Principal point `(cx, cy)`: the image centre, pixel centres at integers.
+    pub fn centre(&self) -> (f64, f64) {
+        (
+            (self.width as f64 - 1.0) / 2.0,
+            (self.height as f64 - 1.0) / 2.0,
+        )
+    }
+
+    /// The image position of camera point `p`.
+    fn project(&self, p: &Vector3<f64>) -> [f64; 2] {
+        let (cx, cy) = self.centre();
+        [self.focal * p[0] / p[2] + cx, self.focal * p[1] / p[2] + cy]
+    }
+}
+
+/// The image position of camera point `p` in the preset's 640x480 camera.
 fn project(p: &Vector3<f64>) -> [f64; 2] {
-    let (cx, cy) = ((WIDTH as f64 - 1.0) / 2.0, (HEIGHT as f64 - 1.0) / 2.0);
-    [FOCAL * p[0] / p[2] + cx, FOCAL * p[1] / p[2] + cy]
+    View::FULL.project(p)
 }
 
 /// The block's 8 vertices in the camera frame for `pose`.
@@ -192,28 +237,42 @@ type Row<'a> = (usize, (&'a mut [u8], &'a mut [u16]));
 
 /// Renders frame `k`: gray and depth (metres * DEPTH_FACTOR).
 pub fn render(k: usize, seed: u64) -> (Vec<u8>, Vec<u16>) {
+    render_view(k, seed, &View::FULL)
+}
+
+/// The block's box in frame `k` seen by `view`: `x, y, w, h`, the bounding box of its
+/// vertices' images (as `groundtruth_rect.txt` at 640x480).
+pub fn truth_box(k: usize, view: &View) -> [f64; 4] {
+    let v = vertices(&block_pose(k));
+    bounds(v.iter().map(|p| view.project(p)))
+}
+
+/// Renders frame `k` with the camera `view`: gray and depth (metres * DEPTH_FACTOR), each
+/// `view.width * view.height` pixels. [`render`] is `view = View::FULL`.
+pub fn render_view(k: usize, seed: u64, view: &View) -> (Vec<u8>, Vec<u16>) {
     let pose = block_pose(k);
     let occ = occluder_x(k);
-    let (cx, cy) = ((WIDTH as f64 - 1.0) / 2.0, (HEIGHT as f64 - 1.0) / 2.0);
-    let mut gray = vec![0u8; WIDTH * HEIGHT];
-    let mut depth = vec![0u16; WIDTH * HEIGHT];
+    let (cx, cy) = view.centre();
+    let (width, height, focal) = (view.width, view.height, view.focal);
+    let mut gray = vec![0u8; width * height];
+    let mut depth = vec![0u16; width * height];
     let rows: Vec<Row<'_>> = gray
-        .chunks_mut(WIDTH)
-        .zip(depth.chunks_mut(WIDTH))
+        .chunks_mut(width.max(1))
+        .zip(depth.chunks_mut(width.max(1)))
         .enumerate()
         .collect();
     let work = |(y, (g, d)): Row<'_>| {
-        for x in 0..WIDTH {
+        for x in 0..width {
             let mut acc = 0.0;
             for (sx, sy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
                 let ray = Vector3::new(
-                    (x as f64 + sx - cx) / FOCAL,
-                    (y as f64 + sy - cy) / FOCAL,
+                    (x as f64 + sx - cx) / focal,
+                    (y as f64 + sy - cy) / focal,
                     1.0,
                 );
                 acc += shade(&ray, &pose, occ).0;
             }
-            let ray = Vector3::new((x as f64 - cx) / FOCAL, (y as f64 - cy) / FOCAL, 1.0);
+            let ray = Vector3::new((x as f64 - cx) / focal, (y as f64 - cy) / focal, 1.0);
             let z = shade(&ray, &pose, occ).1;
             // Box-Muller from two hashes: one grey level of noise.
             let h1 = (hash(x as i64, y as i64, seed ^ (k as u64) << 20) >> 11) as f64
@@ -371,5 +430,34 @@ mod tests {
         }
         // The occluder crosses the view in the middle of the sequence only.
         assert!(occluder_x(100).is_none() && occluder_x(150).is_some());
+    }
+
+    /// At half the size the camera sees the same: the box is the full-size one halved (a
+    /// half-size pixel centre `u'` is at `u = 2u' + 0.5`), and the frame shows the block's
+    /// depth at its centre and the background in a corner.
+    #[test]
+    fn a_scaled_view_sees_the_same_scene() {
+        let half = View::scaled(WIDTH / 2, HEIGHT / 2);
+        assert_eq!(View::scaled(WIDTH, HEIGHT), View::FULL);
+        for k in [0, 40] {
+            let [x, y, w, h] = truth_box(k, &View::FULL);
+            let [hx, hy, hw, hh] = truth_box(k, &half);
+            for (a, b) in [
+                (hx, x / 2.0 - 0.25),
+                (hy, y / 2.0 - 0.25),
+                (hw, w / 2.0),
+                (hh, h / 2.0),
+            ] {
+                assert!((a - b).abs() < 1e-9, "frame {k}: {a} vs {b}");
+            }
+            let (gray, depth) = render_view(k, 1, &half);
+            assert_eq!(gray.len(), half.width * half.height);
+            let pose = block_pose(k);
+            let c = half.project(&pose.1);
+            let (u, v) = (c[0].round() as usize, c[1].round() as usize);
+            let z = f64::from(depth[v * half.width + u]) / DEPTH_FACTOR;
+            assert!((z - pose.1[2]).abs() < BLOCK_SIZE[0], "frame {k}: z {z}");
+            assert_eq!(f64::from(depth[0]) / DEPTH_FACTOR, BACKGROUND_Z);
+        }
     }
 }

@@ -13,7 +13,8 @@
 //! - [`tracker`]: the [`ObjectTracker`] over [`ObjectResources`] the caller owns, several
 //!   objects each in its own fixed slot;
 //! - [`pose`]: the object's pose relative to the camera by PnP, from depth or a box model;
-//! - [`config`]: the parameters, each with its default ([`ObjectConfig`]).
+//! - [`config`]: the parameters, each with its default ([`ObjectConfig`]);
+//! - [`embedded`]: the firmware-sized tracker (one object of 50 corners at 320x240).
 
 // `!(x > eps)` is deliberate throughout: unlike `x <= eps` it is also true when `x` is NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -21,6 +22,7 @@
 pub mod config;
 pub mod corners;
 pub mod detector;
+pub mod embedded;
 pub mod pose;
 pub mod redetect;
 pub mod repurify;

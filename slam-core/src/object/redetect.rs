@@ -39,14 +39,20 @@ pub struct RedetectConfig {
     pub scales: [f32; 3],
 }
 
+impl RedetectConfig {
+    /// The defaults (see each field), as a constant so that a re-detector can be a `static`
+    /// ([`TemplateRedetector::new`] is a `const fn`).
+    pub const DEFAULT: Self = Self {
+        search_radius: 1.0,
+        min_score: 0.6,
+        confirm_score: 0.7,
+        scales: [0.9, 1.0, 1.1],
+    };
+}
+
 impl Default for RedetectConfig {
     fn default() -> Self {
-        Self {
-            search_radius: 1.0,
-            min_score: 0.6,
-            confirm_score: 0.7,
-            scales: [0.9, 1.0, 1.1],
-        }
+        Self::DEFAULT
     }
 }
 
