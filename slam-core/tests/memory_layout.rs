@@ -164,3 +164,53 @@ fn memory_layout_md_states_the_octree_sizes() {
         assert_row(path, &doc, name, v, v);
     }
 }
+
+/// The object tracker's pixel storage, resources, re-detector and the tracker itself at 320x240
+/// (the "object tracker" section): one object of 50 corners, as `slam_core::object::embedded`.
+#[test]
+fn memory_layout_md_states_the_object_tracker_sizes() {
+    use slam_core::features::grid::CandidateBuffer;
+    use slam_core::object::corners::CornerScratch;
+    use slam_core::object::embedded::{
+        EmbeddedObjectRedetector, EmbeddedObjectResources, EmbeddedObjectTracker,
+        OBJECT_EMBEDDED_CORNERS as N, OBJECT_EMBEDDED_PIXEL_BYTES,
+    };
+    use slam_core::object::object_pixel_bytes;
+    use slam_core::object::tracker::{ObjectSlot, OBJECT_CANDIDATES};
+    let (path, doc) = layout_doc();
+    let p = PyramidConfig::default();
+    assert_eq!(
+        object_pixel_bytes(320, 240, &p),
+        OBJECT_EMBEDDED_PIXEL_BYTES
+    );
+    let all = size_of::<EmbeddedObjectResources>();
+    let rows = [
+        ("object pixel storage", OBJECT_EMBEDDED_PIXEL_BYTES),
+        ("object resources", all),
+        (
+            "object resources without the pixels",
+            all - OBJECT_EMBEDDED_PIXEL_BYTES,
+        ),
+        ("object slot", size_of::<ObjectSlot<N>>()),
+        (
+            "object scratch",
+            all - OBJECT_EMBEDDED_PIXEL_BYTES
+                - size_of::<ObjectSlot<N>>()
+                - size_of::<CandidateBuffer<OBJECT_CANDIDATES>>()
+                - size_of::<CornerScratch>(),
+        ),
+        (
+            "object candidates",
+            size_of::<CandidateBuffer<OBJECT_CANDIDATES>>(),
+        ),
+        ("object corner scratch", size_of::<CornerScratch>()),
+        ("object re-detector", size_of::<EmbeddedObjectRedetector>()),
+        (
+            "object tracker",
+            size_of::<EmbeddedObjectTracker<'static>>(),
+        ),
+    ];
+    for (name, v) in rows {
+        assert_row(path, &doc, name, v, v);
+    }
+}
