@@ -1,7 +1,7 @@
 /* QEMU mps2-an500 (Cortex-M7), from QEMU's hw/arm/mps2.c and `info mtree`:
  *   0x0000_0000 .. 0x003f_ffff  ZBT SSRAM1, 4 MiB: code + rodata ("FLASH")
  *   0x2000_0000 .. 0x203f_ffff  ZBT SSRAM2&3, 4 MiB: data, bss, stack ("RAM")
- *   0x6000_0000 .. 0x60ff_ffff  PSRAM, 16 MiB: the embedded RGB-D recording (input data, as a
+ *   0x6000_0000 .. 0x60ff_ffff  PSRAM, 16 MiB: the embedded recording (input data, as a
  *                               camera's frames would arrive in external RAM; not counted as
  *                               flash or RAM by the budgets)
  * QEMU loads the ELF straight into these RAMs, so "FLASH" is RAM here; the firmware never
