@@ -181,7 +181,7 @@ fn main() {
         }
         let d = (f.angle - h.angle).abs();
         worst = worst.max(d);
-        if !(d <= MAX_ANGLE_RAD) {
+        if d.is_nan() || d > MAX_ANGLE_RAD {
             die(format!(
                 "{}: frame {}: angle {} differs from the host's {} by {d:.2e} rad (allowed {MAX_ANGLE_RAD:e})",
                 fw_path.display(),

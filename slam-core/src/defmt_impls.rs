@@ -297,6 +297,7 @@ fn every_public_type_is_format() {
         is_format::<conformance::Fnv1a>();
         is_format::<conformance::FrameChecksums>();
         is_format::<conformance::FrameReport<'static>>();
+        is_format::<conformance::ObjectReport<'static>>();
         is_format::<conformance::smoke::SmokeResult>();
     }
     is_format::<config::LkConfig>();
