@@ -95,13 +95,15 @@ fn main() -> ! {
             fail()
         }
         let t1 = clock.now_ns();
-        if frames == 0 {
+        let t2 = if frames == 0 {
             if let Err(e) = tracker.start(0, init, detector) {
                 hprintln!("firmware error: frame 0: the initial box: {}", e);
                 fail()
             }
-        }
-        let t2 = clock.now_ns();
+            clock.now_ns()
+        } else {
+            t1
+        };
         let total = t2 - t0;
         if let Some(slot) = INSTRUCTIONS.get_mut(frames) {
             *slot = total;
