@@ -4,10 +4,12 @@
 //! the same figures as the peer.
 //!
 //! ```text
-//! cargo run --release --example octree_scans -- DIR SCANS.bin [FRAMES] [PIXEL_STEP] [RES] [RANGE] [OURS.bt]
+//! cargo run --release --example octree_scans -- DIR SCANS.bin [FRAMES] [PIXEL_STEP] [RES] [RANGE] [OURS.bt] [--discretize]
 //! ```
 //!
-//! Defaults: 30 frames, every pixel, 0.05 m, 8 m. Output, one line:
+//! Defaults: 30 frames, every pixel, 0.05 m, 8 m. `--discretize` inserts with
+//! `Octree::insert_points_discretized` (one ray per distinct end cell, as OctoMap's
+//! `discretize = true`; give the peer `--discretize` too). Output, one line:
 //! `points=.. seconds=.. points_per_s=.. size=.. leaves=.. inner=.. memory_bytes=.. bytes_per_node=..`
 //! where `size` counts known nodes (OctoMap's `size()`) and `memory_bytes` is the pool in use.
 
@@ -23,10 +25,12 @@ use slam::slam_core::config::OctreeConfig;
 use slam::slam_core::map::{update_set_storage_bytes, Octree, UpdateSet};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let a: Vec<String> = std::env::args().skip(1).collect();
+    let all: Vec<String> = std::env::args().skip(1).collect();
+    let discretize = all.iter().any(|s| s == "--discretize");
+    let a: Vec<String> = all.into_iter().filter(|s| s != "--discretize").collect();
     if a.len() < 2 {
         return Err(
-            "usage: octree_scans DIR SCANS.bin [FRAMES] [PIXEL_STEP] [RES] [RANGE] [OURS.bt]"
+            "usage: octree_scans DIR SCANS.bin [FRAMES] [PIXEL_STEP] [RES] [RANGE] [OURS.bt] [--discretize]"
                 .into(),
         );
     }
@@ -81,11 +85,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut tree = Octree::new(&mut pool, &cfg).map_err(|e| e.to_string())?;
     let mut set_buf = vec![0u8; update_set_storage_bytes(1 << 19)];
     let mut set = UpdateSet::new(&mut set_buf).map_err(|e| e.to_string())?;
+    let mut ends_buf = vec![0u8; update_set_storage_bytes(1 << 19)];
+    let mut ends = UpdateSet::new(&mut ends_buf).map_err(|e| e.to_string())?;
     let points: usize = scans.iter().map(|s| s.1.len()).sum();
     let t0 = Instant::now();
     for (o, pts) in &scans {
-        tree.insert_points(*o, pts.iter().copied(), &mut set)
-            .map_err(|e| e.to_string())?;
+        if discretize {
+            tree.insert_points_discretized(*o, pts.iter().copied(), &mut ends, &mut set)
+        } else {
+            tree.insert_points(*o, pts.iter().copied(), &mut set)
+        }
+        .map_err(|e| e.to_string())?;
     }
     let sec = t0.elapsed().as_secs_f64();
     let s = tree.stats();

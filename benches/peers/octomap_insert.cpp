@@ -1,8 +1,10 @@
 // The OctoMap peer of the octree insertion bench: the same scans, inserted with
 // OcTree::insertPointCloud (OctoMap's computeUpdate with de-duplicated endpoints, the
-// default lazy_eval = false, so pruning as it goes) at the same resolution and range.
+// default lazy_eval = false, so pruning as it goes) at the same resolution and range;
+// with --discretize, insertPointCloud's discretize = true (one ray per distinct end cell,
+// to its centre).
 //
-//   octomap_insert SCANS.bin RESOLUTION MAX_RANGE [OUT.bt]
+//   octomap_insert SCANS.bin RESOLUTION MAX_RANGE [--discretize] [OUT.bt]
 //
 // SCANS.bin (little endian): "SCN1", u32 scan count, then per scan f32 origin x y z,
 // u32 point count, f32 x y z per point. Prints one line of key=value figures: points,
@@ -23,8 +25,18 @@ static bool read_u32(std::ifstream& in, uint32_t& v) {
 
 int main(int argc, char** argv) {
     if (argc < 4) {
-        std::fprintf(stderr, "usage: %s SCANS.bin RESOLUTION MAX_RANGE [OUT.bt]\n", argv[0]);
+        std::fprintf(stderr, "usage: %s SCANS.bin RESOLUTION MAX_RANGE [--discretize] [OUT.bt]\n",
+                     argv[0]);
         return 1;
+    }
+    bool discretize = false;
+    const char* out_bt = nullptr;
+    for (int i = 4; i < argc; ++i) {
+        if (std::strcmp(argv[i], "--discretize") == 0) {
+            discretize = true;
+        } else {
+            out_bt = argv[i];
+        }
     }
     std::ifstream in(argv[1], std::ios::binary);
     char magic[4];
@@ -53,15 +65,15 @@ int main(int argc, char** argv) {
     octomap::OcTree tree(std::atof(argv[2]));
     double max_range = std::atof(argv[3]);
     auto t0 = std::chrono::steady_clock::now();
-    for (auto& s : all) tree.insertPointCloud(s.cloud, s.origin, max_range);
+    for (auto& s : all) tree.insertPointCloud(s.cloud, s.origin, max_range, false, discretize);
     double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     size_t size = tree.size(), leaves = tree.getNumLeafNodes(), mem = tree.memoryUsage();
     std::printf(
         "points=%zu seconds=%.4f points_per_s=%.0f size=%zu leaves=%zu inner=%zu memory_bytes=%zu "
         "bytes_per_node=%.3f\n",
         points, sec, points / sec, size, leaves, size - leaves, mem, double(mem) / double(size));
-    if (argc > 4 && !tree.writeBinary(argv[4])) {
-        std::fprintf(stderr, "could not write %s\n", argv[4]);
+    if (out_bt != nullptr && !tree.writeBinary(out_bt)) {
+        std::fprintf(stderr, "could not write %s\n", out_bt);
         return 1;
     }
     return 0;

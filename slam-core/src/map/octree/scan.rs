@@ -13,6 +13,7 @@
 //! in the next batch; [`ScanReport::batches`] says how often that happened.
 
 use super::key::Fixed3;
+use crate::config::OCTREE_DEPTH;
 use super::{dda::RayKeys, Key, Octree};
 use crate::geometry::camera::PinholeCamera;
 use crate::geometry::se3::Pose;
@@ -188,6 +189,8 @@ impl<'s> UpdateSet<'s> {
 pub struct ScanReport {
     /// Points offered.
     pub points: u32,
+    /// Rays cast: one per point not skipped, or, discretized, one per distinct end cell.
+    pub rays: u32,
     /// Points skipped: not finite or outside the tree.
     pub skipped: u32,
     /// Rays cut at the maximum range (their points are not marked occupied).
@@ -272,25 +275,8 @@ impl Octree<'_> {
         set.clear();
         for p in points {
             report.points += 1;
-            let Some((e, hit)) = self.ray_end(origin, o, p) else {
+            if !self.cast(origin, o, p, set, &mut report) {
                 report.skipped += 1;
-                continue;
-            };
-            if !hit {
-                report.cut += 1;
-            }
-            // The walk ends in the end point's cell (`dda` module docs).
-            let mut keys = RayKeys::new(o, e);
-            while let Some(k) = keys.next() {
-                let end = keys.len() == 0;
-                if end && !hit {
-                    break;
-                }
-                let flag = if end { OCCUPIED } else { FREE };
-                if !set.insert(k, flag) {
-                    self.apply(set, &mut report);
-                    set.insert(k, flag);
-                }
             }
         }
         self.apply(set, &mut report);
@@ -300,6 +286,107 @@ impl Octree<'_> {
             });
         }
         Ok(report)
+    }
+
+    /// Inserts a scan as [`Octree::insert_points`] does, after reducing the points to the
+    /// distinct cells they fall in: one ray per cell, to the cell's centre (OctoMap's
+    /// `insertPointCloud` with `discretize = true`). A dense depth image puts many points in
+    /// each far cell, so this casts far fewer rays; the map differs only where the rays to
+    /// a cell's centre and to its points pass through different cells. `ends` gathers the
+    /// distinct end cells (when full, the rays to those gathered so far are cast and it is
+    /// emptied); `set` is the update set of [`Octree::insert_points`].
+    ///
+    /// Errors as [`Octree::insert_points`].
+    pub fn insert_points_discretized(
+        &mut self,
+        origin: [f32; 3],
+        points: impl IntoIterator<Item = [f32; 3]>,
+        ends: &mut UpdateSet<'_>,
+        set: &mut UpdateSet<'_>,
+    ) -> Result<ScanReport, Error> {
+        let o = self
+            .grid
+            .fixed(origin)
+            .ok_or(Error::BadParameter("scan origin outside the map"))?;
+        let mut report = ScanReport::default();
+        set.clear();
+        ends.clear();
+        for p in points {
+            report.points += 1;
+            let Some(k) = self.grid.key(p) else {
+                report.skipped += 1;
+                continue;
+            };
+            if !ends.insert(k, OCCUPIED) {
+                self.cast_to_cells(origin, o, ends, set, &mut report);
+                ends.insert(k, OCCUPIED);
+            }
+        }
+        self.cast_to_cells(origin, o, ends, set, &mut report);
+        self.apply(set, &mut report);
+        if report.refused > 0 {
+            return Err(Error::MapFull {
+                refused: report.refused,
+            });
+        }
+        Ok(report)
+    }
+
+    /// Casts a ray from `origin` (`o` in fixed point) to the centre of every cell of `ends`
+    /// into `set`, then empties `ends`.
+    fn cast_to_cells(
+        &mut self,
+        origin: [f32; 3],
+        o: Fixed3,
+        ends: &mut UpdateSet<'_>,
+        set: &mut UpdateSet<'_>,
+        report: &mut ScanReport,
+    ) {
+        for i in 0..ends.entries {
+            let e = ends.get(i);
+            if e == 0 {
+                continue;
+            }
+            let centre = self.grid.centre(Key::unpack(e & KEY_MASK), OCTREE_DEPTH);
+            // A cell's centre is inside the tree when the cell is, so this always casts.
+            self.cast(origin, o, centre, set, report);
+        }
+        ends.clear();
+    }
+
+    /// Gathers the ray from `origin` (`o` in fixed point) to `p` into `set`, applying the set
+    /// when it fills: its cells free, the end cell occupied unless the ray is cut at the
+    /// maximum range. False when `p` is outside the tree or not finite (nothing cast).
+    #[inline]
+    fn cast(
+        &mut self,
+        origin: [f32; 3],
+        o: Fixed3,
+        p: [f32; 3],
+        set: &mut UpdateSet<'_>,
+        report: &mut ScanReport,
+    ) -> bool {
+        let Some((e, hit)) = self.ray_end(origin, o, p) else {
+            return false;
+        };
+        report.rays += 1;
+        if !hit {
+            report.cut += 1;
+        }
+        // The walk ends in the end point's cell (`dda` module docs).
+        let mut keys = RayKeys::new(o, e);
+        while let Some(k) = keys.next() {
+            let end = keys.len() == 0;
+            if end && !hit {
+                break;
+            }
+            let flag = if end { OCCUPIED } else { FREE };
+            if !set.insert(k, flag) {
+                self.apply(set, report);
+                set.insert(k, flag);
+            }
+        }
+        true
     }
 
     /// Inserts a depth image seen from `world_from_camera`, one pixel in `pixel_step` along

@@ -187,6 +187,80 @@ fn scans_match_the_brute_force_voxel_map() {
 }
 
 #[test]
+fn discretized_scans_are_scans_of_the_distinct_cell_centres() {
+    // Points clustered a few per cell: the discretized insertion must give exactly the map
+    // the brute-force reference makes from one ray to the centre of each distinct end cell.
+    let mut buf = vec![0u8; 8 << 20];
+    let mut t = tree(&mut buf, 0.1);
+    let mut set_buf = vec![0u8; update_set_storage_bytes(1 << 14)];
+    let mut set = UpdateSet::new(&mut set_buf).unwrap();
+    let mut ends_buf = vec![0u8; update_set_storage_bytes(1 << 12)];
+    let mut ends = UpdateSet::new(&mut ends_buf).unwrap();
+    let mut reference = Reference::default();
+    let mut rng = Rng(11);
+    for _ in 0..8 {
+        let (o, seeds) = random_scan(&mut rng, 300);
+        let mut pts = Vec::new();
+        for p in seeds {
+            for _ in 0..4 {
+                pts.push(p.map(|c| c + rng.range(-0.02, 0.02)));
+            }
+        }
+        let mut cells: Vec<Key> = pts.iter().filter_map(|&p| t.grid.key(p)).collect();
+        cells.sort_by_key(|k| k.pack());
+        cells.dedup();
+        let centres: Vec<[f32; 3]> = cells
+            .iter()
+            .map(|&k| t.grid.centre(k, crate::config::OCTREE_DEPTH))
+            .collect();
+        let r = t
+            .insert_points_discretized(o, pts.iter().copied(), &mut ends, &mut set)
+            .unwrap();
+        assert_eq!(r.points as usize, pts.len());
+        assert_eq!(r.rays as usize, cells.len(), "one ray per distinct cell");
+        assert!(cells.len() < pts.len() * 3 / 4, "{} cells", cells.len());
+        reference.scan(&t, o, &centres);
+        check_invariants(&t);
+    }
+    let got = cells_of(&t);
+    assert_eq!(got.len(), reference.cells.len());
+    for (k, v) in &reference.cells {
+        assert_eq!(got.get(k), Some(v), "cell {k:?}");
+    }
+}
+
+#[test]
+fn a_small_end_set_casts_in_batches() {
+    // With room for few end cells, the rays are cast batch by batch: the same cells end up
+    // known (some updated twice), and the tree stays valid.
+    let mut buf = vec![0u8; 4 << 20];
+    let mut t = tree(&mut buf, 0.1);
+    let mut set_buf = vec![0u8; update_set_storage_bytes(1 << 14)];
+    let mut set = UpdateSet::new(&mut set_buf).unwrap();
+    let mut ends_buf = vec![0u8; update_set_storage_bytes(16)];
+    let mut ends = UpdateSet::new(&mut ends_buf).unwrap();
+    let mut rng = Rng(5);
+    let (o, pts) = random_scan(&mut rng, 200);
+    let r = t
+        .insert_points_discretized(o, pts.iter().copied(), &mut ends, &mut set)
+        .unwrap();
+    assert!(r.rays as usize >= pts.len() * 9 / 10, "{r:?}");
+    let mut reference = Reference::default();
+    let centres: Vec<[f32; 3]> = pts
+        .iter()
+        .filter_map(|&p| t.grid.key(p))
+        .map(|k| t.grid.centre(k, crate::config::OCTREE_DEPTH))
+        .collect();
+    reference.scan(&t, o, &centres);
+    let got = cells_of(&t);
+    assert_eq!(
+        got.keys().collect::<HashSet<_>>(),
+        reference.cells.keys().collect::<HashSet<_>>()
+    );
+    check_invariants(&t);
+}
+
+#[test]
 fn small_update_sets_flush_in_batches_and_stay_close() {
     // With a tiny set the scan is applied in batches: cells may be updated more than once,
     // but every cell the reference knows is known, and the structure stays valid.
