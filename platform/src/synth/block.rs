@@ -18,7 +18,12 @@
 //!
 //! A block point `p` (block frame: origin at the centre, axes along the edges) is seen at
 //! `project(camera_from_block * p)`, with the pinhole `u = fx x / z + cx` and pixel centres at
-//! integers. Pixels average 2x2 samples; Gaussian noise of 1 grey level (seeded) is added.
+//! integers. A pixel is the mean of its area, as a camera's pixel integrates the light falling
+//! on it: 2x2 samples, and where they do not all see the same texture cell (an edge of the
+//! pattern, the silhouette, the occluder) [`EDGE_SAMPLES`]^2 samples on a regular grid over the
+//! pixel, so that an edge is rendered within 1/32 pixel of where the geometry puts it (2x2
+//! samples alone quantise it to half a pixel, a quarter pixel off at worst). Gaussian noise of
+//! 1 grey level (seeded) is added.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -40,6 +45,8 @@ pub const BLOCK_SIZE: [f64; 3] = [0.24, 0.18, 0.12];
 pub const DEPTH_FACTOR: f64 = 5000.0;
 /// Texture cell side on the block's faces, metres.
 const CELL_M: f64 = 0.02;
+/// Samples a side of a pixel that straddles an edge (see the module documentation).
+pub const EDGE_SAMPLES: usize = 16;
 
 /// Frames of one period of the motion (10 s at 30 Hz): a sequence of fewer frames is the start
 /// of the same motion, a longer one repeats it.
@@ -87,15 +94,16 @@ fn hash(a: i64, b: i64, c: u64) -> u64 {
 }
 
 /// Grey level of the block's surface at block point `p` on the face of axis `axis` and side
-/// `sign`: cells of [`CELL_M`] with pseudo-random levels, shaded by the face.
-fn block_texture(p: &Vector3<f64>, axis: usize, sign: f64) -> f64 {
+/// `sign`: cells of [`CELL_M`] with pseudo-random levels, shaded by the face. Also the cell's
+/// identity (face and indices), to tell where a pixel straddles an edge.
+fn block_texture(p: &Vector3<f64>, axis: usize, sign: f64) -> (f64, u64) {
     let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
     let i = ((p[a] + 1.0) / CELL_M).floor() as i64;
     let j = ((p[b] + 1.0) / CELL_M).floor() as i64;
     let face = (2 * axis + usize::from(sign > 0.0)) as u64;
     let level = 25.0 + (hash(i, j, face + 11) % 200) as f64;
     let shade = [0.95, 0.85, 1.0, 0.8, 0.9, 0.75][face as usize % 6];
-    level * shade
+    (level * shade, hash(i, j, face + 3))
 }
 
 /// The nearest hit of the ray `o + s d` (block frame) with the block: distance, axis, side.
@@ -126,18 +134,20 @@ fn hit_block(o: &Vector3<f64>, d: &Vector3<f64>) -> Option<(f64, usize, f64)> {
     (t0 > 0.0).then_some((t0, axis, sign))
 }
 
-/// What a ray of the camera sees: grey level and depth (z, metres).
+/// What a ray of the camera sees: grey level, depth (z, metres), and the identity of the
+/// surface piece (a texture cell, the occluder, the background: 0 and 1), which is constant
+/// where the grey level has no edge.
 fn shade(
     ray: &Vector3<f64>,
     pose: &(Rotation3<f64>, Vector3<f64>),
     occ: Option<f64>,
-) -> (f64, f64) {
+) -> (f64, f64, u64) {
     // Occluder: the plane z = OCCLUDER_Z, x in [occ, occ + w].
     if let Some(x0) = occ {
         let s = OCCLUDER_Z / ray[2];
         let x = ray[0] * s;
         if x >= x0 && x <= x0 + OCCLUDER_W {
-            return (70.0, OCCLUDER_Z);
+            return (70.0, OCCLUDER_Z, 1);
         }
     }
     let (r, t) = pose;
@@ -145,13 +155,63 @@ fn shade(
     let d = r.inverse() * ray;
     if let Some((s, axis, sign)) = hit_block(&o, &d) {
         let p = o + d * s;
-        return (block_texture(&p, axis, sign), ray[2] * s);
+        let (g, id) = block_texture(&p, axis, sign);
+        return (g, ray[2] * s, id | 2);
     }
     // Background: a smooth pattern on the plane z = BACKGROUND_Z.
     let s = BACKGROUND_Z / ray[2];
     let (x, y) = (ray[0] * s, ray[1] * s);
     let g = 120.0 + 25.0 * (2.1 * x).sin() * (1.7 * y).cos() + 10.0 * (0.9 * x + 1.3 * y).sin();
-    (g, BACKGROUND_Z)
+    (g, BACKGROUND_Z, 0)
+}
+
+/// The surface piece seen at image point `(x, y)` (see [`shade`]).
+fn piece_at(x: f64, y: f64, pose: &(Rotation3<f64>, Vector3<f64>), occ: Option<f64>) -> u64 {
+    shade(&ray_of(x, y), pose, occ).2
+}
+
+/// The camera ray of image point `(x, y)`.
+fn ray_of(x: f64, y: f64) -> Vector3<f64> {
+    let (cx, cy) = ((WIDTH as f64 - 1.0) / 2.0, (HEIGHT as f64 - 1.0) / 2.0);
+    Vector3::new((x - cx) / FOCAL, (y - cy) / FOCAL, 1.0)
+}
+
+/// The mean grey level over pixel `(x, y)`'s area (see the module documentation);
+/// `corners` are the surface pieces seen at its four corners. A straight edge that crosses
+/// the pixel leaves at least one corner on each side, so when the corners and the 2x2
+/// samples see one piece, no edge of the pattern crosses the pixel (only a sliver thinner
+/// than a pixel could) and the 2x2 mean is the area's mean (the background is smooth).
+fn pixel_level(
+    x: f64,
+    y: f64,
+    corners: [u64; 4],
+    pose: &(Rotation3<f64>, Vector3<f64>),
+    occ: Option<f64>,
+) -> f64 {
+    let at = |sx: f64, sy: f64| shade(&ray_of(x + sx, y + sy), pose, occ);
+    let mut acc = 0.0;
+    let mut same = corners.iter().all(|&c| c == corners[0]);
+    for (sx, sy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
+        let (g, _, i) = at(sx, sy);
+        acc += g;
+        same &= i == corners[0];
+    }
+    if same {
+        return acc / 4.0;
+    }
+    let n = EDGE_SAMPLES;
+    let step = 1.0 / n as f64;
+    let mut acc = 0.0;
+    for j in 0..n {
+        for i in 0..n {
+            let (sx, sy) = (
+                -0.5 + step * (i as f64 + 0.5),
+                -0.5 + step * (j as f64 + 0.5),
+            );
+            acc += at(sx, sy).0;
+        }
+    }
+    acc / (n * n) as f64
 }
 
 /// The image position of camera point `p`.
@@ -194,7 +254,6 @@ type Row<'a> = (usize, (&'a mut [u8], &'a mut [u16]));
 pub fn render(k: usize, seed: u64) -> (Vec<u8>, Vec<u16>) {
     let pose = block_pose(k);
     let occ = occluder_x(k);
-    let (cx, cy) = ((WIDTH as f64 - 1.0) / 2.0, (HEIGHT as f64 - 1.0) / 2.0);
     let mut gray = vec![0u8; WIDTH * HEIGHT];
     let mut depth = vec![0u16; WIDTH * HEIGHT];
     let rows: Vec<Row<'_>> = gray
@@ -203,25 +262,25 @@ pub fn render(k: usize, seed: u64) -> (Vec<u8>, Vec<u16>) {
         .enumerate()
         .collect();
     let work = |(y, (g, d)): Row<'_>| {
+        // The surface pieces at the pixel corners above and below the row.
+        let fy = y as f64;
+        let edge_row = |dy: f64| -> Vec<u64> {
+            (0..=WIDTH)
+                .map(|x| piece_at(x as f64 - 0.5, fy + dy, &pose, occ))
+                .collect()
+        };
+        let (top, bottom) = (edge_row(-0.5), edge_row(0.5));
         for x in 0..WIDTH {
-            let mut acc = 0.0;
-            for (sx, sy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
-                let ray = Vector3::new(
-                    (x as f64 + sx - cx) / FOCAL,
-                    (y as f64 + sy - cy) / FOCAL,
-                    1.0,
-                );
-                acc += shade(&ray, &pose, occ).0;
-            }
-            let ray = Vector3::new((x as f64 - cx) / FOCAL, (y as f64 - cy) / FOCAL, 1.0);
-            let z = shade(&ray, &pose, occ).1;
+            let corners = [top[x], top[x + 1], bottom[x], bottom[x + 1]];
+            let level = pixel_level(x as f64, fy, corners, &pose, occ);
+            let z = shade(&ray_of(x as f64, fy), &pose, occ).1;
             // Box-Muller from two hashes: one grey level of noise.
             let h1 = (hash(x as i64, y as i64, seed ^ (k as u64) << 20) >> 11) as f64
                 / (1u64 << 53) as f64;
             let h2 = (hash(y as i64, x as i64, seed ^ (k as u64) << 21 ^ 7) >> 11) as f64
                 / (1u64 << 53) as f64;
             let noise = (-2.0 * (h1.max(1e-12)).ln()).sqrt() * (std::f64::consts::TAU * h2).cos();
-            g[x] = (acc / 4.0 + noise).round().clamp(0.0, 255.0) as u8;
+            g[x] = (level + noise).round().clamp(0.0, 255.0) as u8;
             d[x] = (z * DEPTH_FACTOR).round().clamp(0.0, 65535.0) as u16;
         }
     };
