@@ -298,7 +298,7 @@ def occluder_test(block):
     return occluded
 
 
-def ours_matching(args, block, n, window, occluded):
+def ours_matching(args, block, n, window, occluded, refine="junction"):
     """Our corners of frame 1 followed to frame k: the share within 1 px of the truth, and
     the pose error against the truth (camera_from_object vs T_k T_1^-1)."""
     K, size, poses = read_block(block)
@@ -306,7 +306,7 @@ def ours_matching(args, block, n, window, occluded):
         corners = pathlib.Path(d) / "corners.txt"
         posef = pathlib.Path(d) / "poses.txt"
         fx, fy, cx, cy = K
-        extra = args.ours_args.split() + ["--window", str(window), "--corners-out", str(corners),
+        extra = args.ours_args.split() + ["--window", str(window), "--refine", refine, "--corners-out", str(corners),
                  "--camera", f"{fx},{fy},{cx},{cy}", "--poses-out", str(posef)]
         m = run_ours(args.slam, block, n, extra)
         rows = [l.split() for l in corners.read_text().splitlines() if not l.startswith("#")]
@@ -392,10 +392,10 @@ def main():
         n = args.frames or len(frames_of(args.block))
         occ = occluder_test(args.block)
         print(f"{args.block}: matching accuracy over pairs (1, k), k = 2..{n}, within 1 px")
-        for window in (11, 0):
-            right, total, m, pose = ours_matching(args, args.block, n, window, occ)
+        for window, refine in ((11, "junction"), (11, "response"), (0, "junction")):
+            right, total, m, pose = ours_matching(args, args.block, n, window, occ, refine)
             share = right / total if total else float("nan")
-            name = f"ours window {window}" if window else "ours, no re-purify"
+            name = f"ours {window} {refine}" if window else "ours, no re-purify"
             print(f"  {name:18} {right:7d} of {total:7d} right = {share:.4f}   {m['ms_median']:.2f} ms/frame median "
                   f"(p99 {m['ms_p99']:.2f}); box prec@20 {fmt(m['precision_20px'])} AUC {fmt(m['success_auc'])}, lost {m['lost_frames']}, redet {m['redetections']}")
             print(f"  {'':18} pose (PnP from depth) in {pose['frames']} frames: centre error median {fmt(pose['t_cm_median'], 2)} cm "

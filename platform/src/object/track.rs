@@ -37,6 +37,8 @@ pub struct TrackOptions {
     pub max_corners: usize,
     /// Half-size of the Shi-Tomasi window of corners and re-purification (1 to 3).
     pub response_half: usize,
+    /// Sub-pixel refinement of re-purification.
+    pub refine: slam_core::object::repurify::Refine,
     /// The camera (`fx, fy, cx, cy`, pixels) for the object's 6-DoF pose by PnP, with depth
     /// from `DIR/depth/` (the frame's name, 16-bit PNG): `None` computes no pose.
     pub camera: Option<slam_core::PinholeCamera>,
@@ -54,6 +56,7 @@ impl Default for TrackOptions {
             margin_px: 20.0,
             max_corners: 50,
             response_half: 2,
+            refine: slam_core::object::repurify::RepurifyConfig::default().refine,
             camera: None,
             depth_factor: 5000.0,
         }
@@ -127,6 +130,7 @@ pub fn track_sequence(seq: &Sequence, opts: &TrackOptions) -> Result<TrackResult
             let mut r = slam_core::object::repurify::RepurifyConfig::default();
             r.window = win;
             r.half_window = opts.response_half;
+            r.refine = opts.refine;
             Some(r)
         }
         None => None,

@@ -247,7 +247,10 @@ fn detection_level<F: FrameAccess>(pyr: &Pyramid<'_, F>, w: usize, h: usize) -> 
 /// Finds up to `max` corners in `region` (level-0 pixels) of `pyr` and appends them to
 /// `out` (see the module documentation), using `candidates` as scratch. Returns how many were
 /// appended. `existing` are corners already tracked, which new ones keep `min_distance_px`
-/// from. `repurify_cfg` is the re-purification of the tracker.
+/// from. `repurify_cfg` is the re-purification of the tracker. `junctions` gets one flag a
+/// corner appended: whether it is a junction of [`Refine::GradientLines`] (with that
+/// refinement, the junctions are taken first; a corner that is none is placed by the
+/// response's parabola, and is tracked that way).
 #[allow(clippy::too_many_arguments)]
 pub fn detect_corners<F: FrameAccess, const C: usize, const N: usize>(
     pyr: &Pyramid<'_, F>,
@@ -259,6 +262,7 @@ pub fn detect_corners<F: FrameAccess, const C: usize, const N: usize>(
     candidates: &mut CandidateBuffer<C>,
     scratch: &mut CornerScratch,
     out: &mut heapless::Vec<Point2, N>,
+    junctions: &mut heapless::Vec<bool, N>,
 ) -> Result<usize, Error> {
     cfg.validate()?;
     repurify_cfg.validate()?;
@@ -347,46 +351,67 @@ pub fn detect_corners<F: FrameAccess, const C: usize, const N: usize>(
     let min_d2 = cfg.min_distance_px * cfg.min_distance_px;
     let base_len = out.len();
     let mut added = 0;
-    for c in candidates.as_slice() {
-        if added >= max || out.is_full() {
-            break;
-        }
-        if c.rank < floor {
-            continue;
-        }
-        let (px, py) = pyr.to_level0(level, usize::from(c.x), usize::from(c.y));
-        let p = Point2::new(px, py);
-        // Re-purified on level 0: the corner must be its own window's maximum there.
-        let whole = RepurifyConfig {
-            refine: Refine::Whole,
-            ..*repurify_cfg
-        };
-        let Some(snap) = repurify(&base, p, &whole) else {
-            continue;
-        };
-        let q = snap.position;
-        if level == 0 && q != p {
-            continue;
-        }
-        if let Some(again) = repurify(&base, q, &whole) {
-            if again.position != q {
+    // With the junction refinement, the corners that are junctions first, then (when room is
+    // left) the others, placed by the response's parabola.
+    let passes = if repurify_cfg.refine == Refine::GradientLines {
+        2
+    } else {
+        1
+    };
+    let fallback = RepurifyConfig {
+        refine: Refine::Parabola,
+        ..*repurify_cfg
+    };
+    for pass in 0..passes {
+        for c in candidates.as_slice() {
+            if added >= max || out.is_full() {
+                break;
+            }
+            if c.rank < floor {
                 continue;
             }
+            let (px, py) = pyr.to_level0(level, usize::from(c.x), usize::from(c.y));
+            let p = Point2::new(px, py);
+            // Re-purified on level 0: the corner must be its own window's maximum there.
+            let whole = RepurifyConfig {
+                refine: Refine::Whole,
+                ..*repurify_cfg
+            };
+            let Some(snap) = repurify(&base, p, &whole) else {
+                continue;
+            };
+            let q = snap.position;
+            if level == 0 && q != p {
+                continue;
+            }
+            if let Some(again) = repurify(&base, q, &whole) {
+                if again.position != q {
+                    continue;
+                }
+            }
+            if snap.response < cfg.min_response {
+                continue;
+            }
+            // Where re-purification will put it (with its sub-pixel refinement).
+            let placed = repurify(&base, q, repurify_cfg).map(|r| r.position);
+            let (q, junction) = match (pass, placed) {
+                (0, Some(q)) => (q, repurify_cfg.refine == Refine::GradientLines),
+                (0, None) | (_, Some(_)) => continue,
+                (_, None) => match repurify(&base, q, &fallback) {
+                    Some(r) => (r.position, false),
+                    None => continue,
+                },
+            };
+            let close = |e: &Point2| e.distance_sq(&q) < min_d2;
+            let kept = out.get(base_len..).unwrap_or(&[]);
+            if existing.iter().any(close) || kept.iter().any(close) {
+                continue;
+            }
+            if out.push(q).is_err() || junctions.push(junction).is_err() {
+                break;
+            }
+            added += 1;
         }
-        if snap.response < cfg.min_response {
-            continue;
-        }
-        // Where re-purification will put it (with its sub-pixel refinement).
-        let q = repurify(&base, q, repurify_cfg).map_or(q, |r| r.position);
-        let close = |e: &Point2| e.distance_sq(&q) < min_d2;
-        let kept = out.get(base_len..).unwrap_or(&[]);
-        if existing.iter().any(close) || kept.iter().any(close) {
-            continue;
-        }
-        if out.push(q).is_err() {
-            break;
-        }
-        added += 1;
     }
     Ok(added)
 }
@@ -438,6 +463,7 @@ mod tests {
             &mut cand,
             &mut CornerScratch::new(),
             &mut out,
+            &mut heapless::Vec::new(),
         )
         .unwrap();
         assert_eq!(n, out.len());
@@ -480,6 +506,7 @@ mod tests {
             &mut cand,
             &mut CornerScratch::new(),
             &mut more,
+            &mut heapless::Vec::new(),
         )
         .unwrap();
         for p in &more {
@@ -542,6 +569,7 @@ mod tests {
             &mut cand,
             &mut CornerScratch::new(),
             &mut out,
+            &mut heapless::Vec::new(),
         )
         .unwrap();
         assert_eq!(n, 0);
@@ -560,7 +588,8 @@ mod tests {
             &[],
             &mut cand,
             &mut CornerScratch::new(),
-            &mut out
+            &mut out,
+            &mut heapless::Vec::new(),
         )
         .is_err());
     }

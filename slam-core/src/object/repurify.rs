@@ -15,7 +15,7 @@
 use fixed::types::I16F16;
 
 use crate::config::MAX_SHI_TOMASI_HALF_WINDOW;
-use crate::features::shi_tomasi::min_eigenvalue_of;
+use crate::features::shi_tomasi::{min_eigenvalue, min_eigenvalue_of};
 use crate::geometry::Point2;
 use crate::image::ImageView;
 use crate::Error;
@@ -55,14 +55,24 @@ pub enum Refine {
     /// On each axis, the vertex of the parabola through the responses at the maximum and its
     /// two neighbours (when both are in the window), at most half a pixel away.
     Parabola,
-    /// The point nearest to every gradient line of a `(2 * GRADIENT_LINES_RADIUS + 1)^2`
-    /// window around the maximum, iterated (Forstner's corner, as OpenCV's `cornerSubPix` computes it):
-    /// it minimises `sum (g_i . (q - p_i))^2` over the window's pixels `p_i` with gradients
-    /// `g_i`, so that it is the corner of the structure itself, which an affine or
-    /// perspective change of view moves with the structure (the response maximum is offset
-    /// from it by an amount that depends on the view). Falls back to [`Refine::Parabola`]
-    /// when the solution is more than two pixels from the maximum, the iterations do not settle
-    /// or the window does not fit.
+    /// The corner of the image structure itself, not the response's maximum: the point
+    /// nearest to every gradient line of a `(2 * GRADIENT_LINES_RADIUS + 1)^2` window
+    /// (Forstner's corner, as OpenCV's `cornerSubPix` computes it), found from the
+    /// prediction, not from the window's response maximum. It minimises
+    /// `sum (g_i . (q - p_i))^2` over the window's pixels `p_i` with gradients `g_i`. The
+    /// junction of a printed pattern is a point of the surface, which a change of view moves
+    /// with the surface; the response's maximum is not (on the `block` preset it lies about
+    /// 1.9 px from the junction, in a direction that turns and stretches with the view).
+    ///
+    /// Gradients are Scharr's (central differences turn a slanted edge's gradient by a few
+    /// degrees, which moved the point by 0.25 px median on rotated views); the 3x3 pixels
+    /// around the window's centre, where the gradients of the edges mix, are left out
+    /// (`cornerSubPix`'s zero zone); the window moves to the pixel nearest the solution
+    /// until it settles ([`GRADIENT_LINES_ITERATIONS`]). The corner is `None` (lost) when the
+    /// solution moves more than half the re-purification window from the prediction, does
+    /// not settle, or when the gradient lines do not meet in a point: their RMS distance from
+    /// it (gradient-weighted) above [`GRADIENT_LINES_MAX_SPREAD_PX`], a window that holds more
+    /// than one structure.
     GradientLines,
 }
 
@@ -70,32 +80,50 @@ pub enum Refine {
 pub const GRADIENT_LINES_RADIUS: i64 = 3;
 
 /// Iterations of [`Refine::GradientLines`]: the window moves to the pixel nearest the last
-/// solution, until the solution is within half a pixel of the window's centre.
-pub const GRADIENT_LINES_ITERATIONS: usize = 3;
+/// solution, until the solution is within half a pixel of the window's centre, or within a
+/// quarter pixel of the last window's (a point near a pixel's edge).
+pub const GRADIENT_LINES_ITERATIONS: usize = 6;
 
-/// Forstner's corner by [`gradient_lines`], iterated (see [`GRADIENT_LINES_ITERATIONS`]):
-/// its offset from `(x, y)` in Q16, at most two pixels on each axis.
-fn gradient_lines_iterated(img: &ImageView<'_>, x: i64, y: i64) -> Option<(i64, i64)> {
-    let (mut cx, mut cy) = (x, y);
+/// Largest RMS distance of [`Refine::GradientLines`]' gradient lines from their point, pixels.
+/// A junction of sharp edges imaged with a one-pixel blur gives about 0.55 (the lines of a
+/// blurred edge's pixels lie up to a pixel from its centre line); windows that hold a second
+/// edge or junction (a foreshortened face's cells, a few pixels wide) give 1.2 to 2.5.
+pub const GRADIENT_LINES_MAX_SPREAD_PX: f32 = 0.8;
+
+/// Forstner's corner by [`gradient_lines`], iterated from `(x, y)` (Q16 pixels; see
+/// [`Refine::GradientLines`]): the corner in Q16, at most `reach` whole pixels from `(x, y)`
+/// on each axis.
+fn gradient_lines_iterated(img: &ImageView<'_>, x: i64, y: i64, reach: i64) -> Option<(i64, i64)> {
+    let (mut cx, mut cy) = ((x + (1 << 15)) >> 16, (y + (1 << 15)) >> 16);
+    let mut last: Option<(i64, i64)> = None;
     for _ in 0..GRADIENT_LINES_ITERATIONS {
         let (ox, oy) = gradient_lines(img, cx, cy)?;
         let (qx, qy) = ((cx << 16) + ox, (cy << 16) + oy);
-        let (dx, dy) = (qx - (x << 16), qy - (y << 16));
-        if dx.abs() > 2 << 16 || dy.abs() > 2 << 16 {
+        if (qx - x).abs() > reach << 16 || (qy - y).abs() > reach << 16 {
             return None;
         }
         if ox.abs() <= 1 << 15 && oy.abs() <= 1 << 15 {
-            return Some((dx, dy));
+            return Some((qx, qy));
         }
+        // A point near a pixel's edge: the windows of the pixels either side agree within a
+        // quarter pixel (and the iteration would go back and forth between them).
+        if let Some((lx, ly)) = last {
+            if (qx - lx).abs() <= 1 << 14 && (qy - ly).abs() <= 1 << 14 {
+                return Some(((qx + lx) >> 1, (qy + ly) >> 1));
+            }
+        }
+        last = Some((qx, qy));
         (cx, cy) = ((qx + (1 << 15)) >> 16, (qy + (1 << 15)) >> 16);
     }
     None
 }
 
-/// Forstner's corner near the whole pixel `(x, y)`: its offset in Q16 pixels (at most two
-/// pixels on each axis), or `None` (window outside the image, degenerate gradients, or too
-/// far).
+/// Forstner's corner in the window centred on the whole pixel `(x, y)`: its offset from it in
+/// Q16 pixels (at most the window's radius plus one on each axis), or `None` (window outside
+/// the image, degenerate gradients, too far, or lines that do not meet: see
+/// [`Refine::GradientLines`]).
 fn gradient_lines(img: &ImageView<'_>, x: i64, y: i64) -> Option<(i64, i64)> {
+    const SIDE: usize = 2 * GRADIENT_LINES_RADIUS as usize + 1;
     let r = GRADIENT_LINES_RADIUS;
     let (w, h) = (
         i64::try_from(img.width()).ok()?,
@@ -104,16 +132,29 @@ fn gradient_lines(img: &ImageView<'_>, x: i64, y: i64) -> Option<(i64, i64)> {
     if x - r < 1 || y - r < 1 || x + r + 1 >= w || y + r + 1 >= h {
         return None;
     }
+    // Scharr gradients of the window (|g| < 16 * 255 < 2^12), zero in the zero zone.
+    let mut grads = [[(0i64, 0i64); SIDE]; SIDE];
     let (mut a, mut b, mut c, mut bx, mut by) = (0i64, 0i64, 0i64, 0i64, 0i64);
-    for dy in -r..=r {
+    for (j, dy) in (-r..=r).enumerate() {
         let yy = usize::try_from(y + dy).ok()?;
         let up = img.row(yy - 1)?;
         let mid = img.row(yy)?;
         let down = img.row(yy + 1)?;
-        for dx in -r..=r {
+        for (i, dx) in (-r..=r).enumerate() {
+            if dx.abs() <= 1 && dy.abs() <= 1 {
+                continue;
+            }
             let xx = usize::try_from(x + dx).ok()?;
-            let gx = i64::from(*mid.get(xx + 1)?) - i64::from(*mid.get(xx - 1)?);
-            let gy = i64::from(*down.get(xx)?) - i64::from(*up.get(xx)?);
+            let px = |row: &[u8], k: usize| row.get(k).map(|&v| i64::from(v));
+            let gx = 3 * (px(up, xx + 1)? - px(up, xx - 1)?)
+                + 10 * (px(mid, xx + 1)? - px(mid, xx - 1)?)
+                + 3 * (px(down, xx + 1)? - px(down, xx - 1)?);
+            let gy = 3 * (px(down, xx - 1)? - px(up, xx - 1)?)
+                + 10 * (px(down, xx)? - px(up, xx)?)
+                + 3 * (px(down, xx + 1)? - px(up, xx + 1)?);
+            if let Some(g) = grads.get_mut(j).and_then(|row| row.get_mut(i)) {
+                *g = (gx, gy);
+            }
             let (gxx, gxy, gyy) = (gx * gx, gx * gy, gy * gy);
             a += gxx;
             b += gxy;
@@ -122,17 +163,30 @@ fn gradient_lines(img: &ImageView<'_>, x: i64, y: i64) -> Option<(i64, i64)> {
             by += gxy * dx + gyy * dy;
         }
     }
-    // |a|, |c| < 2^23, |bx|, |by| < 2^26: the products fit i64, the shifted ones i128.
-    let det = a * c - b * b;
+    // |a|, |c| < 2^30, |bx|, |by| < 2^32: the products fit i128.
+    let det = i128::from(a) * i128::from(c) - i128::from(b) * i128::from(b);
     if det <= 0 {
         return None;
     }
-    let nx = i128::from(c * bx - b * by) << 16;
-    let ny = i128::from(a * by - b * bx) << 16;
-    let det = i128::from(det);
+    let nx = (i128::from(c) * i128::from(bx) - i128::from(b) * i128::from(by)) << 16;
+    let ny = (i128::from(a) * i128::from(by) - i128::from(b) * i128::from(bx)) << 16;
     let (ox, oy) = (nx / det, ny / det);
-    let lim = 2i128 << 16;
-    if ox.abs() > lim || oy.abs() > lim {
+    let lim = (r + 1) << 16;
+    if ox.abs() > i128::from(lim) || oy.abs() > i128::from(lim) {
+        return None;
+    }
+    // The lines' spread: sum (g . (q - p))^2 against spread^2 sum |g|^2 (Q16 distances).
+    let mut res = 0i128;
+    for (j, dy) in (-r..=r).enumerate() {
+        for (i, dx) in (-r..=r).enumerate() {
+            let &(gx, gy) = grads.get(j).and_then(|row| row.get(i))?;
+            let d = i128::from(gx) * (ox - i128::from(dx << 16))
+                + i128::from(gy) * (oy - i128::from(dy << 16));
+            res += d * d;
+        }
+    }
+    let spread = i128::from((GRADIENT_LINES_MAX_SPREAD_PX * 65_536.0) as i64);
+    if res > spread * spread * i128::from(a + c) {
         return None;
     }
     Some((i64::try_from(ox).ok()?, i64::try_from(oy).ok()?))
@@ -187,6 +241,20 @@ pub fn repurify(img: &ImageView<'_>, p: Point2, cfg: &RepurifyConfig) -> Option<
     let n = i64::try_from(cfg.window).ok()?;
     let h = i64::try_from(cfg.half_window).ok()?;
     let r = n / 2;
+    if cfg.refine == Refine::GradientLines {
+        let (px, py) = (i64::from(p.x.to_bits()), i64::from(p.y.to_bits()));
+        let (qx, qy) = gradient_lines_iterated(img, px, py, r.max(1))?;
+        let position = Point2::new(
+            I16F16::from_bits(i32::try_from(qx).ok()?),
+            I16F16::from_bits(i32::try_from(qy).ok()?),
+        );
+        let (wx, wy) = (
+            usize::try_from(round_q16(position.x)).ok()?,
+            usize::try_from(round_q16(position.y)).ok()?,
+        );
+        let response = min_eigenvalue(img, wx, wy, cfg.half_window)?;
+        return Some(Repurified { position, response });
+    }
     let (cx, cy) = (round_q16(p.x), round_q16(p.y));
     let (w, hh) = (
         i64::try_from(img.width()).ok()?,
@@ -300,7 +368,8 @@ pub fn repurify(img: &ImageView<'_>, p: Point2, cfg: &RepurifyConfig) -> Option<
     let (ox, oy) = match cfg.refine {
         Refine::Whole => (0, 0),
         Refine::Parabola => parabola(),
-        Refine::GradientLines => gradient_lines_iterated(img, x, y).unwrap_or_else(parabola),
+        // Handled above, from the prediction.
+        Refine::GradientLines => (0, 0),
     };
     let fx = I16F16::from_bits(i32::try_from((x << 16).checked_add(ox)?).ok()?);
     let fy = I16F16::from_bits(i32::try_from((y << 16).checked_add(oy)?).ok()?);
@@ -313,7 +382,6 @@ pub fn repurify(img: &ImageView<'_>, p: Point2, cfg: &RepurifyConfig) -> Option<
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::features::shi_tomasi::min_eigenvalue;
 
     /// A dark image with a bright rectangle whose top-left corner is at `(cx, cy)`, plus a
     /// faint deterministic texture.

@@ -37,7 +37,7 @@ use crate::image::{Copied, ImageView, Pyramid};
 use crate::object::config::ObjectConfig;
 use crate::object::corners::{detect_corners, CornerScratch};
 use crate::object::detector::{Detector, ObjectBox, MIN_BOX_SIDE_PX};
-use crate::object::repurify::repurify;
+use crate::object::repurify::{repurify, Refine, RepurifyConfig};
 use crate::object::similarity::{ransac_similarity, Similarity, SimilarityFit};
 use crate::Error;
 
@@ -77,6 +77,9 @@ pub struct TrackedCorner {
     pub id: u32,
     /// Position, level-0 pixels.
     pub position: Point2,
+    /// A junction of the image structure, re-purified by [`Refine::GradientLines`] (and lost
+    /// when it is no longer one); otherwise re-purified by the response's maximum.
+    pub junction: bool,
 }
 
 /// One object's state, in fixed storage of `N` corners.
@@ -513,6 +516,7 @@ fn find_corners<const N: usize>(
     }
     let repurify_cfg = config.repurify.unwrap_or_default();
     let mut found = heapless::Vec::<Point2, N>::new();
+    let mut junctions = heapless::Vec::<bool, N>::new();
     detect_corners(
         pyr,
         region,
@@ -523,13 +527,15 @@ fn find_corners<const N: usize>(
         candidates,
         corner_scratch,
         &mut found,
+        &mut junctions,
     )?;
     let mut added = 0;
-    for p in found {
+    for (p, junction) in found.into_iter().zip(junctions) {
         if corners
             .push(TrackedCorner {
                 id: *next_id,
                 position: p,
+                junction,
             })
             .is_err()
         {
@@ -539,6 +545,18 @@ fn find_corners<const N: usize>(
         added += 1;
     }
     Ok(added)
+}
+
+/// The re-purification of a corner: the junction refinement for a junction, the response's
+/// parabola for a corner that is none.
+fn corner_refine(r: &RepurifyConfig, junction: bool) -> RepurifyConfig {
+    match (r.refine, junction) {
+        (Refine::GradientLines, false) => RepurifyConfig {
+            refine: Refine::Parabola,
+            ..*r
+        },
+        _ => *r,
+    }
 }
 
 /// One frame of one tracked object (see the module documentation).
@@ -591,7 +609,7 @@ fn track_object<const N: usize>(
             continue;
         }
         let pos = match &config.repurify {
-            Some(r) => match repurify(&base, t.position, r) {
+            Some(r) => match repurify(&base, t.position, &corner_refine(r, c.junction)) {
                 Some(s) => s.position,
                 None => continue,
             },
@@ -608,6 +626,7 @@ fn track_object<const N: usize>(
         *dst = TrackedCorner {
             id: c.id,
             position: pos,
+            junction: c.junction,
         };
         if let Some(pk) = scratch.prev.get_mut(kept) {
             *pk = p;

@@ -50,6 +50,12 @@ pub struct TrackObjectArgs {
     /// (1 to 3: 3x3 to 7x7).
     #[arg(long, value_name = "H", default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=3))]
     pub response_half: u8,
+    /// Where re-purification puts a corner: `junction`, the corner of the image structure
+    /// nearest the flow's prediction (Forstner's point of the gradient lines; a corner whose
+    /// lines do not meet is lost), or `response`, the highest Shi-Tomasi response in the
+    /// window, refined by a parabola (the study's).
+    #[arg(long, value_name = "HOW", default_value = "junction", value_parser = ["junction", "response"])]
+    pub refine: String,
     /// Also write every corner of every frame, one `frame id x y` row each (frames from 1),
     /// to follow corners through the video (matching accuracy on `slam synth --preset block`).
     #[arg(long, value_name = "FILE")]
@@ -118,6 +124,11 @@ pub fn run(args: &TrackObjectArgs) -> Result<()> {
         margin_px: args.margin,
         max_corners: args.max_corners,
         response_half: usize::from(args.response_half),
+        refine: if args.refine == "response" {
+            slam_core::object::repurify::Refine::Parabola
+        } else {
+            slam_core::object::repurify::Refine::GradientLines
+        },
         camera: args.camera,
         depth_factor: args.depth_factor,
     };
