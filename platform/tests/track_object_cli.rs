@@ -406,3 +406,120 @@ fn real_carchase2_first_frames() {
     );
     assert!(v["metrics"]["success_auc"].as_f64().unwrap() >= 0.8, "{v}");
 }
+
+/// The study's matching accuracy on `slam synth --preset block` (40 frames), against the exact
+/// ground truth: each frame-1 corner's point of the block (the ray through it, cast onto the
+/// block in its frame-1 pose) projected with the block's pose of frame k must be within 1 px
+/// of where the tracker has that corner, for 99% of the (1, k) pairs; re-purification to the
+/// response's maximum is measurably worse (its point moves against the texture).
+#[test]
+fn block_corners_stay_on_their_surface_points() {
+    let dir = common::scratch("track-object-block-accuracy");
+    let seq = dir.join("block");
+    let o = common::slam(&[
+        "synth",
+        "--preset",
+        "block",
+        "--frames",
+        "40",
+        "--out",
+        seq.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let text = std::fs::read_to_string(seq.join("block_poses.txt")).unwrap();
+    let poses: Vec<nalgebra::Isometry3<f64>> = text
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            let r: Vec<f64> = l.split_whitespace().map(|f| f.parse().unwrap()).collect();
+            nalgebra::Isometry3::from_parts(
+                nalgebra::Translation3::new(r[1], r[2], r[3]),
+                nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                    r[7], r[4], r[5], r[6],
+                )),
+            )
+        })
+        .collect();
+    let half = [0.12, 0.09, 0.06];
+    let (f, c) = (525.0, [319.5, 239.5]);
+    // Block point seen at pixel (u, v) with camera_from_block `t`.
+    let cast = |t: &nalgebra::Isometry3<f64>, u: f64, v: f64| -> Option<nalgebra::Point3<f64>> {
+        let inv = t.inverse();
+        let o = inv.translation.vector;
+        let d = inv.rotation * nalgebra::Vector3::new((u - c[0]) / f, (v - c[1]) / f, 1.0);
+        let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+        for k in 0..3 {
+            let (a, b) = ((-half[k] - o[k]) / d[k], (half[k] - o[k]) / d[k]);
+            t0 = t0.max(a.min(b));
+            t1 = t1.min(a.max(b));
+        }
+        (t0 <= t1 && t0 > 0.0).then(|| (o + d * t0).into())
+    };
+    let accuracy = |refine: &str| -> (usize, usize, f64) {
+        let corners = dir.join(format!("corners-{refine}.txt"));
+        let (ok, _, err) = run(&[
+            "track-object",
+            seq.to_str().unwrap(),
+            "--out",
+            dir.join("boxes.txt").to_str().unwrap(),
+            "--refine",
+            refine,
+            "--corners-out",
+            corners.to_str().unwrap(),
+        ]);
+        assert!(ok, "{err}");
+        let rows: Vec<(usize, u32, f64, f64)> = std::fs::read_to_string(&corners)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(|l| {
+                let r: Vec<&str> = l.split_whitespace().collect();
+                (
+                    r[0].parse().unwrap(),
+                    r[1].parse().unwrap(),
+                    r[2].parse().unwrap(),
+                    r[3].parse().unwrap(),
+                )
+            })
+            .collect();
+        let first: std::collections::HashMap<u32, nalgebra::Point3<f64>> = rows
+            .iter()
+            .filter(|r| r.0 == 1)
+            .filter_map(|r| cast(&poses[0], r.2, r.3).map(|p| (r.1, p)))
+            .collect();
+        assert!(
+            first.len() >= 30,
+            "{} frame-1 corners on the block",
+            first.len()
+        );
+        let mut errs = Vec::new();
+        for &(k, id, x, y) in rows.iter().filter(|r| r.0 > 1) {
+            let Some(p) = first.get(&id) else { continue };
+            let q = poses[k - 1] * p;
+            let (u, v) = (f * q.x / q.z + c[0], f * q.y / q.z + c[1]);
+            // Visible: the ray through the truth meets the block at the same point.
+            if cast(&poses[k - 1], u, v)
+                .is_none_or(|h| (h - poses[k - 1].inverse() * q).norm() > 1e-3)
+            {
+                continue;
+            }
+            errs.push(((x - u).powi(2) + (y - v).powi(2)).sqrt());
+        }
+        let right = errs.iter().filter(|&&e| e <= 1.0).count();
+        errs.sort_by(f64::total_cmp);
+        (right, errs.len(), errs[errs.len() / 2])
+    };
+    let (right, total, median) = accuracy("junction");
+    assert!(total >= 30 * 30, "{total} pairs");
+    assert!(right * 100 >= total * 99, "{right} of {total} within 1 px");
+    assert!(median < 0.3, "median {median} px");
+    let (r2, t2, m2) = accuracy("response");
+    assert!(
+        m2 > 2.0 * median,
+        "response maximum: median {m2} px against {median}"
+    );
+    assert!(
+        r2 * total < right * t2 + t2 * total / 100,
+        "{r2} of {t2} against {right} of {total}"
+    );
+}
