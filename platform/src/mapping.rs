@@ -53,6 +53,9 @@ pub struct MapOptions {
     pub pool_bytes: usize,
     /// Entries of the scan update set.
     pub set_entries: usize,
+    /// One ray per distinct end cell, to its centre, as OctoMap's `insertPointCloud` with
+    /// `discretize = true` (default false, as OctoMap's).
+    pub discretize: bool,
 }
 
 impl Default for MapOptions {
@@ -67,6 +70,7 @@ impl Default for MapOptions {
             cloud_voxel_m: 0.05,
             pool_bytes: 256 << 20,
             set_entries: 1 << 19,
+            discretize: false,
         }
     }
 }
@@ -387,6 +391,17 @@ pub fn run_map(
     let mut set_buf = vec![0u8; update_set_storage_bytes(options.set_entries)];
     let mut set =
         UpdateSet::new(&mut set_buf).map_err(|e| Error::data(format!("update set: {e}")))?;
+    // The distinct end cells of a discretized scan (none needed otherwise).
+    let mut ends_buf = vec![
+        0u8;
+        if options.discretize {
+            update_set_storage_bytes(options.set_entries)
+        } else {
+            update_set_storage_bytes(16)
+        }
+    ];
+    let mut ends =
+        UpdateSet::new(&mut ends_buf).map_err(|e| Error::data(format!("update set: {e}")))?;
     let camera = PinholeCamera::new(cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
     let (mut frames_inserted, mut points, mut seconds, mut refused) = (0usize, 0u64, 0.0f64, 0u64);
     let mut raw_cloud: Vec<CloudPoint> = Vec::new();
@@ -415,13 +430,25 @@ pub fn run_map(
             let view = DepthView::new(&mm, w, h, w, 1000, None)
                 .map_err(|e| Error::data(format!("frame {i}: {e}")))?;
             let t0 = Instant::now();
-            let r = tree.insert_depth(
-                &view,
-                &camera,
-                &pose_from_isometry(pose),
-                options.pixel_step,
-                &mut set,
-            );
+            let world_from_camera = pose_from_isometry(pose);
+            let r = if options.discretize {
+                tree.insert_depth_discretized(
+                    &view,
+                    &camera,
+                    &world_from_camera,
+                    options.pixel_step,
+                    &mut ends,
+                    &mut set,
+                )
+            } else {
+                tree.insert_depth(
+                    &view,
+                    &camera,
+                    &world_from_camera,
+                    options.pixel_step,
+                    &mut set,
+                )
+            };
             seconds += t0.elapsed().as_secs_f64();
             frames_inserted += 1;
             match r {

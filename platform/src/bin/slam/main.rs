@@ -86,6 +86,10 @@ struct MapArgs {
     /// Insert one pixel in S along each axis (S >= 1).
     #[arg(long, value_name = "S", default_value_t = 1, value_parser = at_least_one)]
     pixel_step: usize,
+    /// Cast one ray per distinct end cell, to its centre, as OctoMap's insertPointCloud with
+    /// discretize = true (faster on dense depth; default off, as OctoMap's).
+    #[arg(long)]
+    discretize: bool,
     /// With --gt-poses, the cloud's keyframes are every K-th frame (K >= 1).
     #[arg(long, value_name = "K", default_value_t = 10, value_parser = at_least_one)]
     keyframe_every: usize,
@@ -597,6 +601,7 @@ fn map(args: &MapArgs) -> Result<()> {
         keyframe_every: args.keyframe_every,
         cloud_voxel_m: f64::from(args.resolution),
         pool_bytes: args.pool_mib << 20,
+        discretize: args.discretize,
         ..MapOptions::default()
     };
     // The flags and output paths before the dataset (run_map checks them again).

@@ -13,8 +13,8 @@
 //! in the next batch; [`ScanReport::batches`] says how often that happened.
 
 use super::key::Fixed3;
-use crate::config::OCTREE_DEPTH;
 use super::{dda::RayKeys, Key, Octree};
+use crate::config::OCTREE_DEPTH;
 use crate::geometry::camera::PinholeCamera;
 use crate::geometry::se3::Pose;
 use crate::image::DepthView;
@@ -403,17 +403,27 @@ impl Octree<'_> {
             return Err(Error::BadParameter("pixel_step must be at least 1"));
         }
         let t = world_from_camera.translation;
-        let origin = [t.x, t.y, t.z];
-        let (w, h) = (depth.width(), depth.height());
-        let points = (0..h).step_by(pixel_step).flat_map(move |y| {
-            (0..w).step_by(pixel_step).filter_map(move |x| {
-                let z = depth.metres(x, y)?;
-                // Pixel indices are below MAX_IMAGE_DIM, exact in f32.
-                let pc = camera.unproject([x as f32, y as f32], z);
-                Some(world_from_camera.transform_array(pc))
-            })
-        });
-        self.insert_points(origin, points, set)
+        let points = depth_points(depth, camera, world_from_camera, pixel_step);
+        self.insert_points([t.x, t.y, t.z], points, set)
+    }
+
+    /// [`Octree::insert_depth`] through [`Octree::insert_points_discretized`]: one ray per
+    /// distinct end cell.
+    pub fn insert_depth_discretized(
+        &mut self,
+        depth: &DepthView<'_>,
+        camera: &PinholeCamera,
+        world_from_camera: &Pose,
+        pixel_step: usize,
+        ends: &mut UpdateSet<'_>,
+        set: &mut UpdateSet<'_>,
+    ) -> Result<ScanReport, Error> {
+        if pixel_step == 0 {
+            return Err(Error::BadParameter("pixel_step must be at least 1"));
+        }
+        let t = world_from_camera.translation;
+        let points = depth_points(depth, camera, world_from_camera, pixel_step);
+        self.insert_points_discretized([t.x, t.y, t.z], points, ends, set)
     }
 
     /// Applies the set (free cells, then occupied ones) and empties it.
@@ -441,4 +451,22 @@ impl Octree<'_> {
         }
         set.clear();
     }
+}
+
+/// The world points of a depth image, one pixel in `pixel_step` along each axis.
+fn depth_points<'a>(
+    depth: &'a DepthView<'_>,
+    camera: &'a PinholeCamera,
+    world_from_camera: &'a Pose,
+    pixel_step: usize,
+) -> impl Iterator<Item = [f32; 3]> + 'a {
+    let (w, h) = (depth.width(), depth.height());
+    (0..h).step_by(pixel_step).flat_map(move |y| {
+        (0..w).step_by(pixel_step).filter_map(move |x| {
+            let z = depth.metres(x, y)?;
+            // Pixel indices are below MAX_IMAGE_DIM, exact in f32.
+            let pc = camera.unproject([x as f32, y as f32], z);
+            Some(world_from_camera.transform_array(pc))
+        })
+    })
 }
