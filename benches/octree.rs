@@ -68,6 +68,17 @@ fn bench(c: &mut Criterion) {
             black_box(r.occupied_updates)
         })
     });
+    let mut ends_buf = vec![0u8; update_set_storage_bytes(1 << 19)];
+    let mut ends = UpdateSet::new(&mut ends_buf).expect("set");
+    g.bench_function("depth_640x480_discretized", |b| {
+        b.iter(|| {
+            tree.clear();
+            let r = tree
+                .insert_depth_discretized(&view, &camera, pose, 1, &mut ends, &mut set)
+                .expect("insert");
+            black_box(r.occupied_updates)
+        })
+    });
     g.finish();
 
     tree.clear();
