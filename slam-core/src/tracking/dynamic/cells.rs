@@ -1,5 +1,5 @@
 //! The image cells where the recent frames found moving points, so that a keyframe takes no
-//! keypoint there: the age of each cell's last mark over a grid of square cells. A cell counts
+//! keypoint there: how recent each cell's last mark is, over a grid of square cells. A cell counts
 //! as moving for `memory_frames` frames after its last mark, and so do its neighbours within
 //! `dilation` cells: a moving object found a few frames ago is still nearby, and its points
 //! that entered the last keyframe are the ones the rejection has just removed.
@@ -14,15 +14,21 @@ use crate::geometry::Point2;
 /// Most cells of the grid (a 1280x960 frame in 32-pixel cells has 1200).
 pub const MAX_DYNAMIC_CELLS: usize = 2048;
 
-/// Frames since a cell was last marked: [`NEVER`] for a cell never marked.
-const NEVER: u8 = u8::MAX;
+/// The recency of a cell never marked (or marked [`MARKED_NOW`] frames ago or more): 0, so
+/// that a new [`DynamicCells`] is all zero bytes (a `static` of it goes to `.bss`).
+const NEVER: u8 = 0;
+/// The recency of a cell marked this frame; each frame takes one from it, down to [`NEVER`]:
+/// a recency `r` is `MARKED_NOW - r` frames since the last mark.
+const MARKED_NOW: u8 = u8::MAX;
 
 /// The cells of a `width x height` image, each `cell_px` pixels square (made larger when the
 /// image would need more than [`MAX_DYNAMIC_CELLS`]), with the frames since each was marked.
 #[derive(Debug, Clone, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct DynamicCells {
-    age: [u8; MAX_DYNAMIC_CELLS],
+    /// Per cell: [`MARKED_NOW`] minus the frames since it was last marked, [`NEVER`] (0) when
+    /// never marked.
+    recency: [u8; MAX_DYNAMIC_CELLS],
     /// Frames a mark lasts.
     memory_frames: u8,
     /// Neighbouring cells a mark covers, in each direction.
@@ -30,6 +36,8 @@ pub struct DynamicCells {
     /// Per cell: flagged and unflagged points ([`DynamicCells::mark_where_mostly`]'s scratch).
     flagged: [u8; MAX_DYNAMIC_CELLS],
     unflagged: [u8; MAX_DYNAMIC_CELLS],
+    /// Cell side, pixels; 0 (no grid, every point outside it) until the first
+    /// [`DynamicCells::begin_frame`].
     cell_px: usize,
     cols: usize,
     rows: usize,
@@ -46,12 +54,12 @@ impl DynamicCells {
     /// No cells (set up with [`DynamicCells::begin_frame`]).
     pub const fn new() -> Self {
         Self {
-            age: [NEVER; MAX_DYNAMIC_CELLS],
+            recency: [NEVER; MAX_DYNAMIC_CELLS],
             memory_frames: 0,
             dilation: 0,
             flagged: [0; MAX_DYNAMIC_CELLS],
             unflagged: [0; MAX_DYNAMIC_CELLS],
-            cell_px: 1,
+            cell_px: 0,
             cols: 0,
             rows: 0,
             marked: 0,
@@ -70,7 +78,7 @@ impl DynamicCells {
         dilation: u8,
     ) {
         self.marked = 0;
-        self.memory_frames = memory_frames.min(NEVER - 1);
+        self.memory_frames = memory_frames.min(MARKED_NOW - 1);
         self.dilation = dilation;
         let mut c = cell_px.max(1);
         let (cols, rows) = loop {
@@ -83,24 +91,25 @@ impl DynamicCells {
         };
         if (c, cols, rows) != (self.cell_px, self.cols, self.rows) {
             (self.cell_px, self.cols, self.rows) = (c, cols, rows);
-            self.age.fill(NEVER);
+            self.recency.fill(NEVER);
         } else {
-            for a in self.age.iter_mut() {
-                *a = a.saturating_add(1);
+            for r in self.recency.iter_mut() {
+                *r = r.saturating_sub(1);
             }
         }
     }
 
     /// Clears every mark (and the grid: [`DynamicCells::begin_frame`] sets it up again).
     pub fn clear(&mut self) {
-        self.age.fill(NEVER);
+        self.recency.fill(NEVER);
         self.marked = 0;
         (self.cols, self.rows) = (0, 0);
     }
 
     /// The cell size in use, pixels.
     pub fn cell_px(&self) -> usize {
-        self.cell_px
+        // 1 before the first frame, as a cell of no grid.
+        self.cell_px.max(1)
     }
 
     fn cell(&self, p: &Point2) -> Option<(usize, usize)> {
@@ -109,7 +118,10 @@ impl DynamicCells {
             return None;
         }
         // Non-negative and finite by the test above; saturating casts.
-        let (cx, cy) = (x as usize / self.cell_px, y as usize / self.cell_px);
+        let (cx, cy) = (
+            (x as usize).checked_div(self.cell_px)?,
+            (y as usize).checked_div(self.cell_px)?,
+        );
         (cx < self.cols && cy < self.rows).then_some((cx, cy))
     }
 
@@ -119,11 +131,11 @@ impl DynamicCells {
 
     /// Marks cell `i` this frame.
     fn mark_index(&mut self, i: usize) {
-        if let Some(a) = self.age.get_mut(i) {
-            if *a != 0 {
+        if let Some(r) = self.recency.get_mut(i) {
+            if *r != MARKED_NOW {
                 self.marked += 1;
             }
-            *a = 0;
+            *r = MARKED_NOW;
         }
     }
 
@@ -145,9 +157,10 @@ impl DynamicCells {
         let (x1, y1) = ((cx + d).min(self.cols - 1), (cy + d).min(self.rows - 1));
         (y0..=y1).any(|y| {
             (x0..=x1).any(|x| {
-                self.age
+                // Marked at most `memory_frames` (below MARKED_NOW) frames ago; NEVER never.
+                self.recency
                     .get(y * self.cols + x)
-                    .is_some_and(|&a| a <= self.memory_frames)
+                    .is_some_and(|&r| r >= MARKED_NOW - self.memory_frames)
             })
         })
     }
