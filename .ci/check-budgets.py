@@ -47,8 +47,15 @@ def main():
     try:
         measured = {
             "static_ram_bytes": int(sizes[".data"]) + int(sizes[".bss"]),
+            # Initialised statics: each byte is also in flash and copied at start-up; a
+            # `static` whose initial value is not all zero lands here whole.
+            "data_bytes": int(sizes[".data"]),
             "stack_peak_bytes": int(summary["stack_peak_bytes"]),
-            "flash_bytes": int(sizes[".text"]) + int(sizes[".rodata"]) + int(sizes[".vector_table"]),
+            # .data's initial image is in flash too.
+            "flash_bytes": int(sizes[".text"])
+            + int(sizes[".rodata"])
+            + int(sizes[".vector_table"])
+            + int(sizes[".data"]),
             "instructions_per_frame_median": int(summary["instructions_median"]),
             "instructions_per_frame_max": int(summary["instructions_max"]),
         }

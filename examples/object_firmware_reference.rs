@@ -119,7 +119,7 @@ fn main() {
             die(format!("frame {i}: not in the recording"))
         };
         tracker
-            .process(&frame, &mut detector)
+            .process(frame, &mut detector)
             .unwrap_or_else(|e| die(format!("frame {i}: {e}")));
         if i == 0 {
             tracker

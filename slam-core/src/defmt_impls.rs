@@ -199,7 +199,7 @@ impl<const N: usize, const M: usize, S> Format for ObjectResources<N, M, S> {
     }
 }
 
-impl<const N: usize, const M: usize> Format for ObjectTracker<'_, N, M> {
+impl<const N: usize, const M: usize, F: FrameAccess> Format for ObjectTracker<'_, N, M, F> {
     fn format(&self, f: Formatter<'_>) {
         write!(
             f,
@@ -418,4 +418,5 @@ fn every_public_type_is_format() {
     is_format::<object::tracker::ObjectOutput>();
     is_format::<object::tracker::ObjectResources<4, 2, [u8; 0]>>();
     is_format::<object::tracker::ObjectTracker<'static, 4, 2>>();
+    is_format::<object::tracker::ObjectTracker<'static, 4, 2, crate::image::InPlace>>();
 }

@@ -175,17 +175,21 @@ fn memory_layout_md_states_the_object_tracker_sizes() {
         EmbeddedObjectRedetector, EmbeddedObjectResources, EmbeddedObjectTracker,
         OBJECT_EMBEDDED_CORNERS as N, OBJECT_EMBEDDED_PIXEL_BYTES,
     };
-    use slam_core::object::object_pixel_bytes;
     use slam_core::object::tracker::{ObjectSlot, OBJECT_CANDIDATES};
+    use slam_core::object::{object_pixel_bytes, object_pixel_bytes_in_place};
     let (path, doc) = layout_doc();
     let p = PyramidConfig::default();
     assert_eq!(
-        object_pixel_bytes(320, 240, &p),
+        object_pixel_bytes_in_place(320, 240, &p),
         OBJECT_EMBEDDED_PIXEL_BYTES
     );
     let all = size_of::<EmbeddedObjectResources>();
     let rows = [
-        ("object pixel storage", OBJECT_EMBEDDED_PIXEL_BYTES),
+        ("object pixel storage", object_pixel_bytes(320, 240, &p)),
+        (
+            "object pixel storage, frames in place",
+            OBJECT_EMBEDDED_PIXEL_BYTES,
+        ),
         ("object resources", all),
         (
             "object resources without the pixels",

@@ -33,5 +33,6 @@ pub use config::ObjectConfig;
 pub use detector::{BoxList, Detector, NoDetector, ObjectBox};
 pub use redetect::TemplateRedetector;
 pub use tracker::{
-    object_pixel_bytes, ObjectOutput, ObjectResources, ObjectState, ObjectTracker, TrackedCorner,
+    object_pixel_bytes, object_pixel_bytes_in_place, ObjectOutput, ObjectResources, ObjectState,
+    ObjectTracker, TrackedCorner,
 };

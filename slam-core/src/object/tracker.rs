@@ -24,7 +24,10 @@
 //! counted.
 //!
 //! Every buffer is in an [`ObjectResources`] the caller owns: `M` object slots of `N` corners
-//! each, shared scratch and the pixels of two pyramids.
+//! each, shared scratch and the pixels of two pyramids. As the RGB-D tracker's, the pyramids
+//! either copy each frame into their level 0 ([`Copied`], the default) or use the frame itself
+//! as level 0 ([`InPlace`]: [`ObjectTracker::process`] then borrows the frame for the
+//! tracker's lifetime, and the pixel storage holds no frame).
 
 use core::mem::swap;
 
@@ -33,7 +36,7 @@ use fixed::types::I16F16;
 use crate::features::grid::CandidateBuffer;
 use crate::flow::lk::{track_points, TrackStatus, TrackedPoint};
 use crate::geometry::Point2;
-use crate::image::{Copied, ImageView, Pyramid};
+use crate::image::{Copied, FrameAccess, ImageView, InPlace, Pyramid};
 use crate::object::config::ObjectConfig;
 use crate::object::corners::{detect_corners, CornerScratch};
 use crate::object::detector::{Detector, ObjectBox, MIN_BOX_SIDE_PX};
@@ -44,14 +47,25 @@ use crate::Error;
 /// Capacity of the candidate buffer of corner detection.
 pub const OBJECT_CANDIDATES: usize = 1024;
 
-/// Bytes of pixel storage an object tracker for `width x height` frames needs: two
-/// pyramids. 0 for a size or pyramid it rejects.
+/// Bytes of pixel storage an object tracker for `width x height` frames needs when it copies
+/// them ([`Copied`]): two pyramids. 0 for a size or pyramid it rejects.
 pub const fn object_pixel_bytes(
     width: usize,
     height: usize,
     pyramid: &crate::config::PyramidConfig,
 ) -> usize {
     2 * Pyramid::<'static, Copied>::storage_bytes(width, height, pyramid)
+}
+
+/// Bytes of pixel storage an object tracker for `width x height` frames needs when it reads
+/// them in place ([`InPlace`]): two pyramids without level 0 (the frames themselves). 0 for a
+/// size or pyramid it rejects.
+pub const fn object_pixel_bytes_in_place(
+    width: usize,
+    height: usize,
+    pyramid: &crate::config::PyramidConfig,
+) -> usize {
+    2 * Pyramid::<'static, InPlace>::storage_bytes(width, height, pyramid)
 }
 
 /// Where an object is.
@@ -96,11 +110,26 @@ pub struct ObjectSlot<const N: usize> {
 impl<const N: usize> ObjectSlot<N> {
     /// An idle slot.
     pub const fn new() -> Self {
+        Self::with_motion(Similarity::IDENTITY)
+    }
+
+    /// A slot of all zero bytes (an idle one's motion is the identity, 1.0), so that resources
+    /// in a `static` go to `.bss`: [`ObjectTracker::new`] makes every slot idle.
+    const fn unset() -> Self {
+        Self::with_motion(Similarity {
+            a: 0.0,
+            b: 0.0,
+            tx: 0.0,
+            ty: 0.0,
+        })
+    }
+
+    const fn with_motion(motion: Similarity) -> Self {
         Self {
             state: ObjectState::Idle,
             bbox: ObjectBox::new(0.0, 0.0, 0.0, 0.0),
             angle: 0.0,
-            motion: Similarity::IDENTITY,
+            motion,
             corners: heapless::Vec::new(),
             fit: None,
             tracked: 0,
@@ -141,6 +170,8 @@ pub(crate) struct ObjectScratch<const N: usize> {
 const ORIGIN: Point2 = Point2::new(I16F16::ZERO, I16F16::ZERO);
 
 impl<const N: usize> ObjectScratch<N> {
+    /// All zero bytes (so that resources in a `static` go to `.bss`): every entry is written
+    /// before it is read.
     const fn new() -> Self {
         Self {
             prev: [ORIGIN; N],
@@ -148,7 +179,7 @@ impl<const N: usize> ObjectScratch<N> {
             next: [ORIGIN; N],
             tracked: [TrackedPoint {
                 position: ORIGIN,
-                status: TrackStatus::OutOfImage,
+                status: TrackStatus::Tracked,
             }; N],
             inliers: [false; N],
         }
@@ -184,7 +215,7 @@ impl<const N: usize, const M: usize, S: AsMut<[u8]>> ObjectResources<N, M, S> {
     /// Resources whose pixel storage is `pixels` (at least [`object_pixel_bytes`]).
     pub const fn with_pixels(pixels: S) -> Self {
         Self {
-            slots: [const { ObjectSlot::new() }; M],
+            slots: [const { ObjectSlot::unset() }; M],
             scratch: ObjectScratch::new(),
             candidates: CandidateBuffer::new(),
             corner_scratch: CornerScratch::new(),
@@ -214,11 +245,12 @@ pub struct ObjectOutput {
 }
 
 /// The object tracker (see the module documentation): `M` objects of up to `N` corners,
-/// over buffers borrowed from an [`ObjectResources`].
+/// over buffers borrowed from an [`ObjectResources`]; `F`: how frames are held, [`Copied`]
+/// (the default) into its pyramids or borrowed [`InPlace`].
 #[derive(Debug)]
-pub struct ObjectTracker<'r, const N: usize, const M: usize> {
-    prev: Pyramid<'r, Copied>,
-    cur: Pyramid<'r, Copied>,
+pub struct ObjectTracker<'r, const N: usize, const M: usize, F: FrameAccess = Copied> {
+    prev: Pyramid<'r, F>,
+    cur: Pyramid<'r, F>,
     slots: &'r mut [ObjectSlot<N>; M],
     scratch: &'r mut ObjectScratch<N>,
     candidates: &'r mut CandidateBuffer<OBJECT_CANDIDATES>,
@@ -230,16 +262,51 @@ pub struct ObjectTracker<'r, const N: usize, const M: usize> {
     have_frame: bool,
 }
 
-impl<'r, const N: usize, const M: usize> ObjectTracker<'r, N, M> {
-    /// A tracker over `resources` (whose pixel storage must hold [`object_pixel_bytes`]).
-    /// Fails when `config` is out of range or the storage is too small.
+impl<'r, const N: usize, const M: usize> ObjectTracker<'r, N, M, Copied> {
+    /// Takes the next frame, copying it into the current pyramid (the frame may change as soon
+    /// as this returns): tracks every object into it, and asks `detector` for the lost ones.
+    /// Fails with [`Error::SizeMismatch`], changing nothing, on a frame of another size than
+    /// the configuration's.
+    pub fn process<D: Detector>(
+        &mut self,
+        frame: &ImageView<'_>,
+        detector: &mut D,
+    ) -> Result<(), Error> {
+        self.process_with((frame.width(), frame.height()), detector, |p| {
+            p.rebuild(frame)
+        })
+    }
+}
+
+impl<'r, const N: usize, const M: usize> ObjectTracker<'r, N, M, InPlace> {
+    /// Takes the next frame read in place: it becomes level 0 of the current pyramid without
+    /// a copy, so it must stay unchanged while the tracker holds it as the previous frame
+    /// (until the frame after this one is processed); borrowing it for `'r` makes the
+    /// compiler check that. Tracks every object into it, and asks `detector` for the lost
+    /// ones. Fails with [`Error::SizeMismatch`], changing nothing, on a frame of another size
+    /// than the configuration's.
+    pub fn process<D: Detector>(
+        &mut self,
+        frame: ImageView<'r>,
+        detector: &mut D,
+    ) -> Result<(), Error> {
+        self.process_with((frame.width(), frame.height()), detector, |p| {
+            p.rebuild(frame)
+        })
+    }
+}
+
+impl<'r, const N: usize, const M: usize, F: FrameAccess> ObjectTracker<'r, N, M, F> {
+    /// A tracker over `resources` (whose pixel storage must hold [`object_pixel_bytes`], or
+    /// [`object_pixel_bytes_in_place`] for [`InPlace`]). Fails when `config` is out of range
+    /// or the storage is too small.
     pub fn new<S: AsMut<[u8]>>(
         resources: &'r mut ObjectResources<N, M, S>,
         config: ObjectConfig,
     ) -> Result<Self, Error> {
         config.validate()?;
         let (w, h) = (config.width, config.height);
-        let one = Pyramid::<'r, Copied>::storage_bytes(w, h, &config.pyramid);
+        let one = Pyramid::<'r, F>::storage_bytes(w, h, &config.pyramid);
         if one == 0 {
             return Err(Error::BadDimensions {
                 width: w,
@@ -290,7 +357,7 @@ impl<'r, const N: usize, const M: usize> ObjectTracker<'r, N, M> {
     }
 
     /// The current frame's pyramid.
-    pub fn pyramid(&self) -> &Pyramid<'r, Copied> {
+    pub fn pyramid(&self) -> &Pyramid<'r, F> {
         &self.cur
     }
 
@@ -366,19 +433,18 @@ impl<'r, const N: usize, const M: usize> ObjectTracker<'r, N, M> {
         }
     }
 
-    /// Takes the next frame: tracks every object into it, and asks `detector` for the lost
-    /// ones. Fails with [`Error::SizeMismatch`], changing nothing, on a frame of another
-    /// size than the configuration's.
-    pub fn process<D: Detector>(
+    /// `process` of a frame of `size`, which `rebuild` puts into the current pyramid.
+    fn process_with<D: Detector>(
         &mut self,
-        frame: &ImageView<'_>,
+        size: (usize, usize),
         detector: &mut D,
+        rebuild: impl FnOnce(&mut Pyramid<'r, F>) -> Result<(), Error>,
     ) -> Result<(), Error> {
-        if (frame.width(), frame.height()) != (self.config.width, self.config.height) {
+        if size != (self.config.width, self.config.height) {
             return Err(Error::SizeMismatch);
         }
         swap(&mut self.prev, &mut self.cur);
-        if let Err(e) = self.cur.rebuild(frame) {
+        if let Err(e) = rebuild(&mut self.cur) {
             swap(&mut self.prev, &mut self.cur);
             return Err(e);
         }
@@ -487,8 +553,8 @@ impl<'r, const N: usize, const M: usize> ObjectTracker<'r, N, M> {
 
 /// Finds corners in `bbox` (with the margin) and appends them to `corners` with fresh ids.
 #[allow(clippy::too_many_arguments)]
-fn find_corners<const N: usize>(
-    pyr: &Pyramid<'_, Copied>,
+fn find_corners<F: FrameAccess, const N: usize>(
+    pyr: &Pyramid<'_, F>,
     config: &ObjectConfig,
     bbox: &ObjectBox,
     existing: &[Point2],
@@ -542,10 +608,10 @@ fn find_corners<const N: usize>(
 }
 
 /// One frame of one tracked object (see the module documentation).
-fn track_object<const N: usize>(
+fn track_object<F: FrameAccess, const N: usize>(
     slot: &mut ObjectSlot<N>,
-    prev: &Pyramid<'_, Copied>,
-    cur: &Pyramid<'_, Copied>,
+    prev: &Pyramid<'_, F>,
+    cur: &Pyramid<'_, F>,
     config: &ObjectConfig,
     scratch: &mut ObjectScratch<N>,
     candidates: &mut CandidateBuffer<OBJECT_CANDIDATES>,
@@ -801,7 +867,7 @@ mod tests {
             if !repurify_on {
                 cfg.repurify = None;
             }
-            let mut t = ObjectTracker::new(&mut *res, cfg).unwrap();
+            let mut t = ObjectTracker::<_, _, Copied>::new(&mut *res, cfg).unwrap();
             let mut det = NoDetector;
             let first = render(&[at(0)]);
             t.process(&ImageView::packed(&first, W, H).unwrap(), &mut det)
@@ -860,7 +926,7 @@ mod tests {
     #[test]
     fn loss_then_redetection_from_a_box_list() {
         let mut res = resources();
-        let mut t = ObjectTracker::new(&mut *res, ObjectConfig::new(W, H)).unwrap();
+        let mut t = ObjectTracker::<_, _, Copied>::new(&mut *res, ObjectConfig::new(W, H)).unwrap();
         // Frames 0-9 visible, 10-14 gone, then back 40 px further right.
         let pose = |k: usize| {
             let mut o = at(k);
@@ -922,7 +988,7 @@ mod tests {
     #[test]
     fn two_objects_each_in_its_slot() {
         let mut res = resources();
-        let mut t = ObjectTracker::new(&mut *res, ObjectConfig::new(W, H)).unwrap();
+        let mut t = ObjectTracker::<_, _, Copied>::new(&mut *res, ObjectConfig::new(W, H)).unwrap();
         let a = |k: usize| Planar {
             cx: 80.0 + 1.0 * k as f32,
             cy: 70.0,
@@ -962,7 +1028,7 @@ mod tests {
     #[test]
     fn bad_boxes_and_frames_give_errors_or_a_defined_state() {
         let mut res = resources();
-        let mut t = ObjectTracker::new(&mut *res, ObjectConfig::new(W, H)).unwrap();
+        let mut t = ObjectTracker::<_, _, Copied>::new(&mut *res, ObjectConfig::new(W, H)).unwrap();
         let mut det = NoDetector;
         let good = true_box(&at(0));
         assert!(t.start(0, good, &mut det).is_err(), "no frame yet");
@@ -1010,12 +1076,50 @@ mod tests {
         // Storage too small, and a bad configuration.
         let mut tiny: ObjectResources<8, 1, Vec<u8>> = ObjectResources::with_pixels(vec![0; 10]);
         assert!(matches!(
-            ObjectTracker::new(&mut tiny, ObjectConfig::new(W, H)),
+            ObjectTracker::<_, _, Copied>::new(&mut tiny, ObjectConfig::new(W, H)),
             Err(Error::BufferTooSmall { .. })
         ));
         let mut cfg = ObjectConfig::new(W, H);
         cfg.min_corners = 1;
         let mut res2 = resources();
-        assert!(ObjectTracker::new(&mut *res2, cfg).is_err());
+        assert!(ObjectTracker::<_, _, Copied>::new(&mut *res2, cfg).is_err());
+    }
+
+    #[test]
+    fn reading_frames_in_place_tracks_as_copying_them() {
+        let frames: Vec<Vec<u8>> = (0..12).map(|k| render(&[at(3 * k)])).collect();
+        let pyr = crate::config::PyramidConfig::default();
+        let in_place = object_pixel_bytes_in_place(W, H, &pyr);
+        assert_eq!(in_place + 2 * W * H, object_pixel_bytes(W, H, &pyr));
+        let mut copying_res = resources();
+        let mut borrowing_res: Box<Resources> =
+            Box::new(ObjectResources::with_pixels(vec![0u8; in_place]));
+        let cfg = ObjectConfig::new(W, H);
+        let mut copying = ObjectTracker::<_, _, Copied>::new(&mut *copying_res, cfg).unwrap();
+        let mut borrowing = ObjectTracker::<_, _, InPlace>::new(&mut *borrowing_res, cfg).unwrap();
+        let (mut det_a, mut det_b) = (NoDetector, NoDetector);
+        for (k, img) in frames.iter().enumerate() {
+            let view = ImageView::packed(img, W, H).unwrap();
+            copying.process(&view, &mut det_a).unwrap();
+            borrowing.process(view, &mut det_b).unwrap();
+            if k == 0 {
+                copying.start(0, true_box(&at(0)), &mut det_a).unwrap();
+                borrowing.start(0, true_box(&at(0)), &mut det_b).unwrap();
+            }
+            assert_eq!(copying.output(0), borrowing.output(0), "frame {k}");
+            assert_eq!(copying.corners(0), borrowing.corners(0), "frame {k}");
+        }
+        assert_eq!(
+            copying.output(0).unwrap().state,
+            ObjectState::Tracking,
+            "the object is tracked to the end"
+        );
+        // The in-place tracker needs only its smaller storage.
+        let mut small: Box<Resources> =
+            Box::new(ObjectResources::with_pixels(vec![0u8; in_place - 1]));
+        assert!(matches!(
+            ObjectTracker::<_, _, InPlace>::new(&mut *small, cfg),
+            Err(Error::BufferTooSmall { .. })
+        ));
     }
 }

@@ -4,10 +4,12 @@
 //! 320x240 gray recording (rendered by our synthetic renderer, see `build.rs`) with the
 //! firmware-sized object tracker of `slam_core::object::embedded` (one object of at most 50
 //! corners, the template re-detector), the same types and configuration the host reference
-//! (`examples/object_firmware_reference.rs`) runs. All memory is `static` (no heap): one
-//! `EmbeddedObjectResources` and the re-detector. Frames are read in place from the recording
-//! in PSRAM (`MemorySource::gray_view`); the tracker copies each into level 0 of its pyramid,
-//! which is part of its resources. It is started on the recording's initial box after frame 0.
+//! (`examples/object_firmware_reference.rs`) runs. No heap: one `static`
+//! `EmbeddedObjectResources` (all zero bytes, in `.bss`) and the re-detector on `main`'s
+//! stack (its configuration is not zero, so a `static` of it would be in `.data`). Frames are
+//! lent in place from the recording in PSRAM (`MemorySource::gray_view`) to the tracker, an
+//! `ObjectTracker<.., InPlace>`, which uses each as level 0 of its pyramid: no copy of a frame
+//! in RAM. It is started on the recording's initial box after frame 0.
 //! It prints over semihosting:
 //!
 //! - the timer calibration (`calibration_loop ...`, `calibration ...`);
@@ -53,8 +55,6 @@ const MAX_FRAMES: usize = 256;
 fn main() -> ! {
     // cortex-m-rt turns these into `&'static mut` references that only `main` holds.
     static mut RESOURCES: EmbeddedObjectResources = EmbeddedObjectResources::new();
-    static mut REDETECTOR: EmbeddedObjectRedetector =
-        EmbeddedObjectRedetector::new(RedetectConfig::DEFAULT);
     static mut INSTRUCTIONS: [u64; MAX_FRAMES] = [0; MAX_FRAMES];
 
     stack::paint();
@@ -69,7 +69,8 @@ fn main() -> ! {
         core::mem::size_of::<EmbeddedObjectTracker<'static>>(),
         recording::RECORDING_BYTES
     );
-    let detector = REDETECTOR;
+    let mut redetector = EmbeddedObjectRedetector::new(RedetectConfig::DEFAULT);
+    let detector = &mut redetector;
     let mut tracker = match EmbeddedObjectTracker::new(RESOURCES, embedded_object_config()) {
         Ok(t) => t,
         Err(e) => {
@@ -90,7 +91,7 @@ fn main() -> ! {
     let (mut frames, mut lost) = (0usize, 0usize);
     while let Some(frame) = source.gray_view(frames) {
         let t0 = clock.now_ns();
-        if let Err(e) = tracker.process(&frame, detector) {
+        if let Err(e) = tracker.process(frame, detector) {
             hprintln!("firmware error: frame {}: {}", frames, e);
             fail()
         }
