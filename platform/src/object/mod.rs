@@ -11,4 +11,4 @@ pub mod track;
 pub use metrics::{otb_metrics, OtbMetrics};
 pub use rects::{format_rects, parse_rects, read_rects};
 pub use sequence::Sequence;
-pub use track::{track_sequence, TrackOptions, TrackResult};
+pub use track::{track_sequence, FramePose, TrackOptions, TrackResult};

@@ -84,8 +84,8 @@ pub struct TrackResult {
     /// Every corner of every frame: (frame from 0, corner id, x, y).
     pub corner_rows: Vec<(usize, u32, f32, f32)>,
     /// The object's pose per frame where PnP found one (with a camera and depth): frame from
-    /// 0, `camera_from_object` (the object frame is the first frame's camera frame), inliers.
-    pub poses: Vec<(usize, slam_core::Pose, usize)>,
+    /// 0 and the pose, trusted or flagged.
+    pub poses: Vec<(usize, FramePose)>,
     /// Milliseconds of the pose per frame (PnP and lifting new corners), when computed.
     pub pose_ms: Vec<f64>,
 }
@@ -171,24 +171,30 @@ pub fn track_sequence(seq: &Sequence, opts: &TrackOptions) -> Result<TrackResult
     }
 }
 
-/// The object's pose from depth: model points of the corners, lifted when first seen.
+/// The object's pose from depth: model points of the corners, lifted when first seen (at a
+/// trusted pose, and only where the corner's depth is not on a depth edge).
 struct PoseState {
     camera: slam_core::PinholeCamera,
     factor: f64,
+    cfg: slam_core::object::pose::ObjectPoseConfig,
     model: std::collections::HashMap<u32, [f32; 3]>,
+    /// The last trusted pose: PnP's prior.
     last: Option<slam_core::Pose>,
 }
 
 impl PoseState {
-    /// PnP on the corners with model points, then lifts the new corners with the pose.
+    /// PnP on the corners with model points, then lifts the new corners with the pose when it
+    /// is trusted. `None` when PnP found no pose.
     fn frame(
         &mut self,
         depth_path: &Path,
         corners: &[slam_core::object::TrackedCorner],
         first: bool,
-    ) -> Result<Option<(slam_core::Pose, usize)>> {
-        use slam_core::geometry::pnp::PnpConfig;
-        use slam_core::object::pose::{model_point_from_depth, object_pose};
+    ) -> Result<Option<FramePose>> {
+        use slam_core::object::pose::{
+            corner_depth, model_point_from_depth, object_pose_checked, DepthEdgeConfig,
+            PoseTrust,
+        };
         let mut world = Vec::new();
         let mut pixels = Vec::new();
         for c in corners {
@@ -198,44 +204,79 @@ impl PoseState {
             }
         }
         let pose = if first {
-            Some((slam_core::Pose::IDENTITY, corners.len()))
-        } else if world.len() >= 6 {
+            Some(FramePose {
+                pose: slam_core::Pose::IDENTITY,
+                inliers: corners.len(),
+                points: corners.len(),
+                rms_px: 0.0,
+                sigma_m: 0.0,
+                sigma_deg: 0.0,
+                trust: PoseTrust::Trusted,
+            })
+        } else if world.len() >= self.cfg.pnp.min_inliers {
             let mut inl = vec![false; world.len()];
-            let cfg = PnpConfig {
-                min_inliers: 6,
-                ..PnpConfig::default()
-            };
-            object_pose(&world, &pixels, &self.camera, self.last, &cfg, &mut inl)
+            object_pose_checked(&world, &pixels, &self.camera, self.last, &self.cfg, &mut inl)
                 .map_err(|e| Error::data(format!("PnP: {e}")))?
-                .map(|r| (r.camera_from_world, r.inliers))
+                .map(|r| FramePose {
+                    pose: r.camera_from_object,
+                    inliers: r.inliers,
+                    points: r.points,
+                    rms_px: r.rms_px,
+                    sigma_m: r.sigma_m,
+                    sigma_deg: r.sigma_deg,
+                    trust: r.trust,
+                })
         } else {
             None
         };
-        self.last = pose.map(|p| p.0);
-        let Some((p, _)) = pose else {
+        let Some(fp) = pose else {
             return Ok(None);
         };
+        if fp.trust != PoseTrust::Trusted {
+            return Ok(Some(fp));
+        }
+        self.last = Some(fp.pose);
         if corners.iter().any(|c| !self.model.contains_key(&c.id)) {
             let depth = crate::image::load_depth(depth_path, self.factor, None)?;
+            let sample = |x: usize, y: usize| {
+                let (x, y) = (u32::try_from(x).ok()?, u32::try_from(y).ok()?);
+                depth.get(x, y)
+            };
+            let edge = DepthEdgeConfig::default();
             for c in corners {
                 if self.model.contains_key(&c.id) {
                     continue;
                 }
-                let [x, y] = c.position.to_f32();
-                let (u, v) = (x.round(), y.round());
-                if u < 0.0 || v < 0.0 {
-                    continue;
-                }
-                let Some(z) = depth.get(u as u32, v as u32) else {
+                let Some(z) = corner_depth(sample, c.position, &edge) else {
                     continue;
                 };
-                if let Some(m) = model_point_from_depth(&self.camera, &p, c.position, z) {
+                if let Some(m) = model_point_from_depth(&self.camera, &fp.pose, c.position, z) {
                     self.model.insert(c.id, m);
                 }
             }
         }
-        Ok(pose)
+        Ok(Some(fp))
     }
+}
+
+/// The object's pose in one frame (see [`TrackResult::poses`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FramePose {
+    /// `camera_from_object` (the object frame is the first frame's camera frame).
+    pub pose: slam_core::Pose,
+    /// PnP inliers.
+    pub inliers: usize,
+    /// Corners with model points given to PnP.
+    pub points: usize,
+    /// RMS reprojection error of the inliers, pixels.
+    pub rms_px: f32,
+    /// Predicted standard deviation of the inliers' centroid, metres (at 0.5 px noise).
+    pub sigma_m: f32,
+    /// Predicted standard deviation of the rotation, degrees (at 0.5 px noise).
+    pub sigma_deg: f32,
+    /// Whether the pose can be trusted; a flagged pose is reported but not used as the next
+    /// prior nor to lift new corners.
+    pub trust: slam_core::object::pose::PoseTrust,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -259,6 +300,7 @@ fn run<D: Detector>(
     let mut pose_state = opts.camera.map(|camera| PoseState {
         camera,
         factor: opts.depth_factor,
+        cfg: slam_core::object::pose::ObjectPoseConfig::default(),
         model: std::collections::HashMap::new(),
         last: None,
     });
@@ -322,8 +364,8 @@ fn run<D: Detector>(
                 .map(|d| d.join("depth").join(path.file_name().unwrap_or_default()))
                 .unwrap_or_default();
             let t1 = Instant::now();
-            if let Some((p, inl)) = ps.frame(&depth_path, tracker.corners(0), k == 0)? {
-                poses.push((k, p, inl));
+            if let Some(fp) = ps.frame(&depth_path, tracker.corners(0), k == 0)? {
+                poses.push((k, fp));
             }
             pose_ms.push(t1.elapsed().as_secs_f64() * 1000.0);
         }

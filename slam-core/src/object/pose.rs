@@ -10,9 +10,18 @@
 //!
 //! Each frame, [`object_pose`] solves PnP RANSAC ([`crate::geometry::pnp::solve_pnp_ransac`])
 //! between the model points and the corners' pixels: `camera_from_object`, with its inlier
-//! count.
+//! count. [`object_pose_checked`] also says whether the pose can be trusted ([`PoseTrust`]):
+//! enough inliers, a large enough share of the points, a small reprojection residual, inliers
+//! spread over the image, and a pose the inliers constrain (its predicted uncertainty from
+//! the information matrix of the inliers' reprojections).
+//!
+//! A corner's depth is read with [`corner_depth`], which refuses a corner on a depth edge:
+//! a corner on the object's silhouette, whose nearest pixel may be the background's depth,
+//! would give a model point far behind the object, one that agrees with its pixel in the
+//! frame it was lifted in and drags every later pose (issue 14: four such corners of fifty
+//! bent the block's pose by up to 6.8 cm and 13.7 degrees).
 
-use nalgebra::Vector3;
+use nalgebra::{ComplexField, Matrix3, Matrix6, SMatrix, Vector3};
 
 use crate::geometry::camera::PinholeCamera;
 use crate::geometry::pnp::{solve_pnp_ransac, PnpConfig, PnpResult};
@@ -92,6 +101,324 @@ pub fn object_pose(
     inliers: &mut [bool],
 ) -> Result<Option<PnpResult>, Error> {
     solve_pnp_ransac(model, pixels, camera, prior, cfg, inliers)
+}
+
+/// The depth-edge test of [`corner_depth`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct DepthEdgeConfig {
+    /// Half-side of the square of pixels around the corner's nearest pixel that must all hold
+    /// a depth close to its own. Default 2 (5x5): a corner within two pixels of a depth edge
+    /// is refused, which also covers the sub-pixel motion of the corner between frames.
+    pub radius: usize,
+    /// Largest difference between a pixel of the square and the centre's depth, as a fraction
+    /// of the centre's depth. Default 0.02 (1.6 cm at 0.8 m): a face tilted by 60 degrees
+    /// changes depth by 0.33% a pixel at f = 525, so a 5x5 square of one face stays within
+    /// 0.7%, while the step from an object to what lies behind it is far larger.
+    pub max_step_ratio: f32,
+}
+
+impl Default for DepthEdgeConfig {
+    fn default() -> Self {
+        Self {
+            radius: 2,
+            max_step_ratio: 0.02,
+        }
+    }
+}
+
+/// The depth (metres) at `pixel`'s nearest pixel, read by `depth(x, y)` (`None` outside the
+/// image or without depth), or `None` when the corner is on a depth edge: some pixel of the
+/// `(2 radius + 1)^2` square around it has no depth or one differing from the centre's by more
+/// than `max_step_ratio` of it. Also `None` for a pixel outside the image or a depth that is
+/// not positive and finite.
+pub fn corner_depth<F: Fn(usize, usize) -> Option<f32>>(
+    depth: F,
+    pixel: Point2,
+    cfg: &DepthEdgeConfig,
+) -> Option<f32> {
+    let [x, y] = pixel.to_f32();
+    let (u, v) = (x.round(), y.round());
+    let r = cfg.radius as f32;
+    // Every pixel of the square must be inside the image (its depth is read below).
+    if !(u - r >= 0.0) || !(v - r >= 0.0) || !(u + r < 65536.0) || !(v + r < 65536.0) {
+        return None;
+    }
+    let (u, v) = (u as usize, v as usize);
+    let z = depth(u, v)?;
+    if !(z > 0.0) || !z.is_finite() {
+        return None;
+    }
+    let limit = cfg.max_step_ratio * z;
+    for yy in v - cfg.radius..=v + cfg.radius {
+        for xx in u - cfg.radius..=u + cfg.radius {
+            let q = depth(xx, yy)?;
+            if !(q > 0.0) || !((q - z).abs() <= limit) {
+                return None;
+            }
+        }
+    }
+    Some(z)
+}
+
+/// Whether a pose can be trusted, and if not the first reason found (in this order).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum PoseTrust {
+    /// Every check passed.
+    Trusted,
+    /// Fewer inliers than [`ObjectPoseConfig::min_inliers`].
+    TooFewInliers,
+    /// Inliers are less than [`ObjectPoseConfig::min_inlier_ratio`] of the points.
+    LowInlierRatio,
+    /// The inliers' RMS reprojection error is above [`ObjectPoseConfig::max_rms_px`].
+    HighResidual,
+    /// The inliers are bunched (or on a line) in the image: the smaller standard deviation of
+    /// their pixels is below [`ObjectPoseConfig::min_spread_px`].
+    PoorSpread,
+    /// The inliers do not constrain the pose: its predicted uncertainty is above
+    /// [`ObjectPoseConfig::max_sigma_m`] or [`ObjectPoseConfig::max_sigma_deg`] (or the
+    /// information matrix is singular).
+    IllConditioned,
+}
+
+impl PoseTrust {
+    /// A short lower-case name (`trusted`, `few-inliers`, `low-ratio`, `residual`, `spread`,
+    /// `ill-conditioned`).
+    pub fn name(self) -> &'static str {
+        match self {
+            PoseTrust::Trusted => "trusted",
+            PoseTrust::TooFewInliers => "few-inliers",
+            PoseTrust::LowInlierRatio => "low-ratio",
+            PoseTrust::HighResidual => "residual",
+            PoseTrust::PoorSpread => "spread",
+            PoseTrust::IllConditioned => "ill-conditioned",
+        }
+    }
+}
+
+/// The object pose's PnP and the checks of [`object_pose_checked`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct ObjectPoseConfig {
+    /// PnP RANSAC. Default [`PnpConfig::default`] with `min_inliers` 6 (a pose with 6 to 9
+    /// inliers is returned, and flagged by the checks below).
+    pub pnp: PnpConfig,
+    /// Fewest inliers for a trusted pose. Default 10.
+    pub min_inliers: usize,
+    /// Smallest share of the points that are inliers for a trusted pose. Default 0.6: at
+    /// fewer, the model or the tracking is wrong for many corners (an occluder, wrong model
+    /// points), and the pose that fits the rest is suspect.
+    pub min_inlier_ratio: f32,
+    /// Largest RMS reprojection error of the inliers, pixels. Default 1.0: tracked corners
+    /// are within a few tenths of a pixel, so a pose that needs 1 px has bent to fit wrong
+    /// points within the 3 px RANSAC threshold.
+    pub max_rms_px: f32,
+    /// Smallest standard deviation of the inliers' pixels along their narrower direction,
+    /// pixels. Default 8.
+    pub min_spread_px: f32,
+    /// Pixel noise (standard deviation per axis) assumed for the predicted uncertainty,
+    /// pixels. Default 0.5.
+    pub noise_px: f32,
+    /// Largest predicted standard deviation of the inliers' centroid (camera frame), metres.
+    /// Default 0.01.
+    pub max_sigma_m: f32,
+    /// Largest predicted standard deviation of the rotation, degrees. Default 2.
+    pub max_sigma_deg: f32,
+}
+
+impl Default for ObjectPoseConfig {
+    fn default() -> Self {
+        Self {
+            pnp: PnpConfig {
+                min_inliers: 6,
+                ..PnpConfig::default()
+            },
+            min_inliers: 10,
+            min_inlier_ratio: 0.6,
+            max_rms_px: 1.0,
+            min_spread_px: 8.0,
+            noise_px: 0.5,
+            max_sigma_m: 0.01,
+            max_sigma_deg: 2.0,
+        }
+    }
+}
+
+/// An object pose with its checks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct ObjectPose {
+    /// `camera_from_object`.
+    pub camera_from_object: Pose,
+    /// Inliers of the final pose.
+    pub inliers: usize,
+    /// Points given to PnP.
+    pub points: usize,
+    /// RMS reprojection error of the inliers, pixels.
+    pub rms_px: f32,
+    /// Standard deviation of the inliers' pixels along their narrower direction, pixels.
+    pub spread_px: f32,
+    /// Predicted standard deviation of the inliers' centroid, metres (infinite when the
+    /// information matrix is singular).
+    pub sigma_m: f32,
+    /// Predicted standard deviation of the rotation, degrees (infinite when singular).
+    pub sigma_deg: f32,
+    /// Whether the pose can be trusted.
+    pub trust: PoseTrust,
+}
+
+impl ObjectPose {
+    /// True when every check passed.
+    pub fn is_trusted(&self) -> bool {
+        self.trust == PoseTrust::Trusted
+    }
+}
+
+/// The smaller standard deviation of the masked pixels (the square root of the smaller
+/// eigenvalue of their covariance), pixels; 0 for fewer than two.
+fn pixel_spread(pixels: &[Point2], mask: &[bool]) -> f32 {
+    let (mut n, mut sx, mut sy) = (0f64, 0f64, 0f64);
+    for (p, m) in pixels.iter().zip(mask) {
+        if *m {
+            let [x, y] = p.to_f32();
+            n += 1.0;
+            sx += f64::from(x);
+            sy += f64::from(y);
+        }
+    }
+    if n < 2.0 {
+        return 0.0;
+    }
+    let (mx, my) = (sx / n, sy / n);
+    let (mut cxx, mut cxy, mut cyy) = (0f64, 0f64, 0f64);
+    for (p, m) in pixels.iter().zip(mask) {
+        if *m {
+            let [x, y] = p.to_f32();
+            let (dx, dy) = (f64::from(x) - mx, f64::from(y) - my);
+            cxx += dx * dx;
+            cxy += dx * dy;
+            cyy += dy * dy;
+        }
+    }
+    let (cxx, cxy, cyy) = (cxx / n, cxy / n, cyy / n);
+    let half_trace = (cxx + cyy) / 2.0;
+    let det = cxx * cyy - cxy * cxy;
+    let disc = (half_trace * half_trace - det).max(0.0);
+    let small = (half_trace - ComplexField::sqrt(disc)).max(0.0);
+    ComplexField::sqrt(small) as f32
+}
+
+/// The predicted standard deviations (centroid metres, rotation degrees) of `pose` fitted to
+/// the masked points, for pixel noise `noise_px`: the inverse of the Gauss-Newton information
+/// matrix of their reprojections (left perturbation), mapped to the inliers' centroid. Both
+/// infinite when it is singular or a point is behind the camera.
+fn pose_sigma(
+    pose: &Pose,
+    model: &[[f32; 3]],
+    camera: &PinholeCamera,
+    mask: &[bool],
+    noise_px: f32,
+) -> (f32, f32) {
+    let mut info = Matrix6::<f64>::zeros();
+    let mut centroid = Vector3::<f64>::zeros();
+    let mut n = 0f64;
+    for (m, k) in model.iter().zip(mask) {
+        if !*k {
+            continue;
+        }
+        let pc = pose.transform_array(*m);
+        let (x, y, z) = (f64::from(pc[0]), f64::from(pc[1]), f64::from(pc[2]));
+        if !(z > 1e-6) {
+            return (f32::INFINITY, f32::INFINITY);
+        }
+        centroid += Vector3::new(x, y, z);
+        n += 1.0;
+        let (fx, fy) = (f64::from(camera.fx), f64::from(camera.fy));
+        let (iz, xn, yn) = (1.0 / z, x / z, y / z);
+        let ju = SMatrix::<f64, 1, 6>::from_row_slice(&[
+            fx * iz,
+            0.0,
+            -fx * xn * iz,
+            -fx * xn * yn,
+            fx * (1.0 + xn * xn),
+            -fx * yn,
+        ]);
+        let jv = SMatrix::<f64, 1, 6>::from_row_slice(&[
+            0.0,
+            fy * iz,
+            -fy * yn * iz,
+            -fy * (1.0 + yn * yn),
+            fy * xn * yn,
+            fy * xn,
+        ]);
+        info += ju.transpose() * ju + jv.transpose() * jv;
+    }
+    if !(n > 0.0) {
+        return (f32::INFINITY, f32::INFINITY);
+    }
+    let Some(cov) = info.try_inverse() else {
+        return (f32::INFINITY, f32::INFINITY);
+    };
+    let cov = cov * f64::from(noise_px) * f64::from(noise_px);
+    // The centroid moves by d rho + d omega x c = [I, -[c]x] xi.
+    let c = centroid / n;
+    let hat = Matrix3::new(0.0, -c.z, c.y, c.z, 0.0, -c.x, -c.y, c.x, 0.0);
+    let mut a = SMatrix::<f64, 3, 6>::zeros();
+    a.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
+    a.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-hat));
+    let cc = a * cov * a.transpose();
+    let rot = cov.fixed_view::<3, 3>(3, 3);
+    let sm = ComplexField::sqrt(cc.trace().max(0.0));
+    let sr = ComplexField::sqrt(rot.trace().max(0.0)).to_degrees();
+    if !sm.is_finite() || !sr.is_finite() {
+        return (f32::INFINITY, f32::INFINITY);
+    }
+    (sm as f32, sr as f32)
+}
+
+/// The object's pose as [`object_pose`], with the checks of `cfg` ([`ObjectPose::trust`]).
+/// `Ok(None)` when PnP finds no pose with `cfg.pnp.min_inliers` inliers; errors as
+/// [`solve_pnp_ransac`]'s. A pose that fails a check is still returned, flagged: a caller
+/// must not use it as the object's pose (nor lift new model points with it).
+pub fn object_pose_checked(
+    model: &[[f32; 3]],
+    pixels: &[Point2],
+    camera: &PinholeCamera,
+    prior: Option<Pose>,
+    cfg: &ObjectPoseConfig,
+    inliers: &mut [bool],
+) -> Result<Option<ObjectPose>, Error> {
+    let Some(r) = solve_pnp_ransac(model, pixels, camera, prior, &cfg.pnp, inliers)? else {
+        return Ok(None);
+    };
+    let mask = inliers.get(..model.len()).unwrap_or(&[]);
+    let spread_px = pixel_spread(pixels, mask);
+    let (sigma_m, sigma_deg) = pose_sigma(&r.camera_from_world, model, camera, mask, cfg.noise_px);
+    let points = model.len();
+    let trust = if r.inliers < cfg.min_inliers {
+        PoseTrust::TooFewInliers
+    } else if !((r.inliers as f32) >= cfg.min_inlier_ratio * points as f32) {
+        PoseTrust::LowInlierRatio
+    } else if !(r.rms_px <= cfg.max_rms_px) {
+        PoseTrust::HighResidual
+    } else if !(spread_px >= cfg.min_spread_px) {
+        PoseTrust::PoorSpread
+    } else if !(sigma_m <= cfg.max_sigma_m) || !(sigma_deg <= cfg.max_sigma_deg) {
+        PoseTrust::IllConditioned
+    } else {
+        PoseTrust::Trusted
+    };
+    Ok(Some(ObjectPose {
+        camera_from_object: r.camera_from_world,
+        inliers: r.inliers,
+        points,
+        rms_px: r.rms_px,
+        spread_px,
+        sigma_m,
+        sigma_deg,
+        trust,
+    }))
 }
 
 #[cfg(test)]

@@ -68,8 +68,11 @@ pub struct TrackObjectArgs {
     /// Depth units per metre of DIR/depth/.
     #[arg(long, value_name = "F", default_value_t = 5000.0)]
     pub depth_factor: f64,
-    /// Write the poses (with --camera), one `frame tx ty tz qx qy qz qw inliers` row a frame
-    /// where PnP found one: camera_from_object, metres.
+    /// Write the poses (with --camera), one `frame tx ty tz qx qy qz qw inliers points rms_px
+    /// sigma_cm sigma_deg trust` row a frame where PnP found one: camera_from_object, metres; `sigma_cm` and `sigma_deg` are the pose's predicted standard deviations (inliers'
+    /// centroid, rotation) at 0.5 px of pixel noise; `trust` is
+    /// `trusted` or why the pose is not to be trusted (`few-inliers`, `low-ratio`,
+    /// `residual`, `spread`, `ill-conditioned`).
     #[arg(long, value_name = "FILE", requires = "camera")]
     pub poses_out: Option<PathBuf>,
     /// Print JSON (metrics, re-detections, time per frame) instead of a table.
@@ -144,12 +147,12 @@ pub fn run(args: &TrackObjectArgs) -> Result<()> {
     }
     if let Some(p) = &args.poses_out {
         let mut text =
-            String::from("# frame tx ty tz qx qy qz qw inliers (camera_from_object, metres)\n");
-        for (k, pose, inl) in &r.poses {
-            let iso = platform::pose::isometry_from_pose(pose);
+            String::from("# frame tx ty tz qx qy qz qw inliers points rms_px sigma_cm sigma_deg trust (camera_from_object, metres)\n");
+        for (k, fp) in &r.poses {
+            let iso = platform::pose::isometry_from_pose(&fp.pose);
             let (t, q) = (iso.translation.vector, iso.rotation);
             text.push_str(&format!(
-                "{} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {inl}\n",
+                "{} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {} {} {:.3} {:.3} {:.3} {}\n",
                 k + 1,
                 t[0],
                 t[1],
@@ -157,7 +160,13 @@ pub fn run(args: &TrackObjectArgs) -> Result<()> {
                 q.i,
                 q.j,
                 q.k,
-                q.w
+                q.w,
+                fp.inliers,
+                fp.points,
+                fp.rms_px,
+                fp.sigma_m * 100.0,
+                fp.sigma_deg,
+                fp.trust.name()
             ));
         }
         write_file(p, text.as_bytes())?;
@@ -171,7 +180,7 @@ pub fn run(args: &TrackObjectArgs) -> Result<()> {
     let p99 = quantile(&r.ms, 0.99);
     let mean = r.ms.iter().sum::<f64>() / r.ms.len().max(1) as f64;
     let median_inliers = {
-        let mut v: Vec<usize> = r.poses.iter().map(|p| p.2).collect();
+        let mut v: Vec<usize> = r.poses.iter().map(|p| p.1.inliers).collect();
         v.sort_unstable();
         v.get(v.len() / 2).copied()
     };
@@ -198,6 +207,7 @@ pub fn run(args: &TrackObjectArgs) -> Result<()> {
             "metrics": m,
             "pose": args.camera.map(|_| json!({
                 "frames": r.poses.len(),
+                "trusted": r.poses.iter().filter(|p| p.1.trust == slam_core::object::pose::PoseTrust::Trusted).count(),
                 "median_inliers": median_inliers,
                 "ms_median": quantile(&r.pose_ms, 0.5),
             })),
