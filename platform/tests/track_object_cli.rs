@@ -291,8 +291,12 @@ fn loss_and_redetection_by_template_and_by_box_list() {
     }
 }
 
-/// `slam synth --preset block` (a few frames), tracked with the camera and depth: the box,
-/// the corners' rows, and the pose (relative to the first frame) against block_poses.txt.
+/// `slam synth --preset block` (40 frames), tracked with the camera and depth: the box, the
+/// corners' rows, and the pose (relative to the first frame) against block_poses.txt. Every
+/// pose must be trusted and within 5 mm and 1 degree: before the depth-edge test of
+/// `object::pose::corner_depth`, four of the fifty frame-1 corners took the background's
+/// depth on the block's silhouette and bent the pose to 0.54 cm and 1.8 degrees by frame 10,
+/// 2.0 cm and 4.8 degrees by frame 40 (6.8 cm and 13.7 degrees by frame 88).
 #[test]
 fn block_preset_pose_from_depth() {
     let dir = common::scratch("track-object-block");
@@ -302,7 +306,7 @@ fn block_preset_pose_from_depth() {
         "--preset",
         "block",
         "--frames",
-        "10",
+        "40",
         "--out",
         seq.to_str().unwrap(),
     ]);
@@ -313,8 +317,8 @@ fn block_preset_pose_from_depth() {
         "vertices.txt",
         "camera.txt",
         "occluder_rect.txt",
-        "img/00010.png",
-        "depth/00010.png",
+        "img/00040.png",
+        "depth/00040.png",
     ] {
         assert!(seq.join(f).is_file(), "{f}");
     }
@@ -337,14 +341,15 @@ fn block_preset_pose_from_depth() {
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(v["metrics"]["precision_20px"], 1.0, "{v}");
-    assert_eq!(v["pose"]["frames"], 10, "{v}");
+    assert_eq!(v["pose"]["frames"], 40, "{v}");
+    assert_eq!(v["pose"]["trusted"], 40, "{v}");
     assert!(v["pose"]["median_inliers"].as_u64().unwrap() >= 20, "{v}");
     let parse = |p: &Path| -> Vec<Vec<f64>> {
         std::fs::read_to_string(p)
             .unwrap()
             .lines()
             .filter(|l| !l.starts_with('#'))
-            .map(|l| l.split_whitespace().map(|f| f.parse().unwrap()).collect())
+            .map(|l| l.split_whitespace().map_while(|f| f.parse().ok()).collect())
             .collect()
     };
     let iso = |r: &[f64]| {
@@ -357,6 +362,14 @@ fn block_preset_pose_from_depth() {
     };
     let truth = parse(&seq.join("block_poses.txt"));
     let est = parse(&poses);
+    assert_eq!(est.len(), 40);
+    // Rows: frame tx ty tz qx qy qz qw inliers points rms_px sigma_cm sigma_deg trust.
+    let text = std::fs::read_to_string(&poses).unwrap();
+    for l in text.lines().filter(|l| !l.starts_with('#')) {
+        let f: Vec<&str> = l.split_whitespace().collect();
+        assert_eq!(f.len(), 14, "{l}");
+        assert_eq!(f[13], "trusted", "{l}");
+    }
     let t1 = iso(&truth[0]);
     for r in &est {
         let k = r[0] as usize - 1;
@@ -369,7 +382,7 @@ fn block_preset_pose_from_depth() {
             .angle()
             .to_degrees();
         assert!(
-            d < 0.01 && angle < 2.0,
+            d < 0.005 && angle < 1.0,
             "frame {}: {d} m, {angle} deg",
             k + 1
         );
@@ -377,7 +390,7 @@ fn block_preset_pose_from_depth() {
     // Corner rows: frame id x y, frames from 1.
     let rows = parse(&corners);
     assert!(rows.iter().filter(|r| r[0] == 1.0).count() >= 20);
-    assert!(rows.iter().any(|r| r[0] == 10.0));
+    assert!(rows.iter().any(|r| r[0] == 40.0));
 }
 
 /// The real TinyTLP CarChase2 frames (the first 60 here, to keep a debug run short).

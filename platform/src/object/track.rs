@@ -192,8 +192,7 @@ impl PoseState {
         first: bool,
     ) -> Result<Option<FramePose>> {
         use slam_core::object::pose::{
-            corner_depth, model_point_from_depth, object_pose_checked, DepthEdgeConfig,
-            PoseTrust,
+            corner_depth, model_point_from_depth, object_pose_checked, DepthEdgeConfig, PoseTrust,
         };
         let mut world = Vec::new();
         let mut pixels = Vec::new();
@@ -215,17 +214,24 @@ impl PoseState {
             })
         } else if world.len() >= self.cfg.pnp.min_inliers {
             let mut inl = vec![false; world.len()];
-            object_pose_checked(&world, &pixels, &self.camera, self.last, &self.cfg, &mut inl)
-                .map_err(|e| Error::data(format!("PnP: {e}")))?
-                .map(|r| FramePose {
-                    pose: r.camera_from_object,
-                    inliers: r.inliers,
-                    points: r.points,
-                    rms_px: r.rms_px,
-                    sigma_m: r.sigma_m,
-                    sigma_deg: r.sigma_deg,
-                    trust: r.trust,
-                })
+            object_pose_checked(
+                &world,
+                &pixels,
+                &self.camera,
+                self.last,
+                &self.cfg,
+                &mut inl,
+            )
+            .map_err(|e| Error::data(format!("PnP: {e}")))?
+            .map(|r| FramePose {
+                pose: r.camera_from_object,
+                inliers: r.inliers,
+                points: r.points,
+                rms_px: r.rms_px,
+                sigma_m: r.sigma_m,
+                sigma_deg: r.sigma_deg,
+                trust: r.trust,
+            })
         } else {
             None
         };

@@ -103,10 +103,12 @@ mod tests {
             TrackedCorner {
                 id: 0,
                 position: Point2::from_f32(1.0, 2.0),
+                junction: false,
             },
             TrackedCorner {
                 id: 1,
                 position: Point2::from_f32(3.0, 4.0),
+                junction: false,
             },
         ];
         let mut b = a;

@@ -365,7 +365,8 @@ fn pose_sigma(
     let c = centroid / n;
     let hat = Matrix3::new(0.0, -c.z, c.y, c.z, 0.0, -c.x, -c.y, c.x, 0.0);
     let mut a = SMatrix::<f64, 3, 6>::zeros();
-    a.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
+    a.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&Matrix3::identity());
     a.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-hat));
     let cc = a * cov * a.transpose();
     let rot = cov.fixed_view::<3, 3>(3, 3);
@@ -508,6 +509,148 @@ mod tests {
         assert!(!inl[0] && !inl[1] && !inl[2]);
         let err = r.camera_from_object_error(&pose);
         assert!(err.0 < 1e-3 && err.1 < 0.05, "{err:?}");
+    }
+
+    /// A depth image of a plane tilted along x at 0.8 m (0.7 mm a pixel), with the
+    /// background at 2.5 m left of column 100 and no depth in row 0.
+    fn plane_depth(x: usize, y: usize) -> Option<f32> {
+        if x >= 640 || y >= 480 {
+            return None;
+        }
+        Some(if y == 0 {
+            0.0
+        } else if x < 100 {
+            2.5
+        } else {
+            0.8 + 0.0007 * (x as f32 - 320.0)
+        })
+    }
+
+    #[test]
+    fn corner_depth_refuses_depth_edges() {
+        let cfg = DepthEdgeConfig::default();
+        let at = |x: f32, y: f32| corner_depth(plane_depth, Point2::from_f32(x, y), &cfg);
+        // Inside the tilted face: the centre pixel's depth.
+        let z = at(320.4, 200.0).unwrap();
+        assert!((z - 0.8).abs() < 1e-6, "{z}");
+        assert!(at(102.0, 200.0).is_some());
+        // Within two pixels of the silhouette (either side), of a hole, or of the border.
+        assert_eq!(at(101.4, 200.0), None);
+        assert_eq!(at(99.0, 200.0), None);
+        assert_eq!(at(97.6, 200.0), None);
+        assert_eq!(at(300.0, 2.0), None);
+        assert_eq!(at(1.0, 200.0), None);
+        assert_eq!(at(639.0, 200.0), None);
+        assert_eq!(at(-5.0, 200.0), None);
+        assert_eq!(at(f32::NAN, 200.0), None);
+        // Far from the silhouette, on the background: accepted (the caller's box decides).
+        assert!((at(50.0, 200.0).unwrap() - 2.5).abs() < 1e-6);
+        // A 1-pixel radius accepts a corner 2 px from the edge.
+        let r1 = DepthEdgeConfig { radius: 1, ..cfg };
+        assert!(corner_depth(plane_depth, Point2::from_f32(102.0, 200.0), &r1).is_some());
+    }
+
+    /// Model points on the front face of a block 1 m away (a 6x6 grid 0.2 m wide), the
+    /// truth pose and the pixels it gives.
+    fn planar_scene(width_m: f32) -> (Vec<[f32; 3]>, Pose, Vec<Point2>) {
+        let cam = camera();
+        let mut model = Vec::new();
+        for j in 0..6 {
+            for i in 0..6 {
+                let (x, y) = (i as f32 / 5.0 - 0.5, j as f32 / 5.0 - 0.5);
+                model.push([x * width_m, y * width_m * 0.75, 1.0 + 0.05 * x]);
+            }
+        }
+        let pose = Pose::exp(&[0.02, -0.01, 0.03, 0.05, 0.1, -0.2]);
+        let pixels = model
+            .iter()
+            .map(|m| {
+                let p = cam.project(pose.transform_array(*m)).unwrap();
+                Point2::from_f32(p[0], p[1])
+            })
+            .collect();
+        (model, pose, pixels)
+    }
+
+    fn checked(model: &[[f32; 3]], pixels: &[Point2], cfg: &ObjectPoseConfig) -> ObjectPose {
+        let mut inl = vec![false; model.len()];
+        object_pose_checked(model, pixels, &camera(), None, cfg, &mut inl)
+            .unwrap()
+            .unwrap()
+    }
+
+    #[test]
+    fn checked_pose_is_trusted_on_a_good_view() {
+        let (model, truth, pixels) = planar_scene(0.2);
+        let r = checked(&model, &pixels, &ObjectPoseConfig::default());
+        assert_eq!(r.trust, PoseTrust::Trusted, "{r:?}");
+        assert!(r.is_trusted());
+        assert_eq!((r.inliers, r.points), (36, 36));
+        let d = r.camera_from_object.inverse().compose(&truth);
+        assert!(d.translation.norm() < 1e-3 && d.angle().to_degrees() < 0.05);
+        assert!(
+            r.spread_px > 20.0 && r.sigma_m < 0.01 && r.sigma_deg < 2.0,
+            "{r:?}"
+        );
+        assert_eq!(PoseTrust::Trusted.name(), "trusted");
+    }
+
+    #[test]
+    fn checked_pose_flags_what_cannot_be_trusted() {
+        let cfg = ObjectPoseConfig::default();
+        // Half the points gross outliers: a pose from the rest, flagged by the ratio.
+        let (model, _, mut pixels) = planar_scene(0.2);
+        for p in pixels.iter_mut().step_by(2) {
+            let [x, y] = p.to_f32();
+            *p = Point2::from_f32(x + 30.0, y - 25.0);
+        }
+        assert_eq!(
+            checked(&model, &pixels, &cfg).trust,
+            PoseTrust::LowInlierRatio
+        );
+        // Eight points: too few.
+        let (model, _, pixels) = planar_scene(0.2);
+        assert_eq!(
+            checked(&model[..8], &pixels[..8], &cfg).trust,
+            PoseTrust::TooFewInliers
+        );
+        // A residual of 1.5 px on every point (alternating, within the 3 px threshold).
+        let (model, _, mut pixels) = planar_scene(0.2);
+        for (i, p) in pixels.iter_mut().enumerate() {
+            let [x, y] = p.to_f32();
+            let s = if i % 2 == 0 { 1.5 } else { -1.5 };
+            *p = Point2::from_f32(x + s, y + if (i / 6) % 2 == 0 { s } else { -s });
+        }
+        assert_eq!(
+            checked(&model, &pixels, &cfg).trust,
+            PoseTrust::HighResidual
+        );
+        // Spread: the smaller standard deviation of the inliers' pixels, 0 on a line.
+        let (model, _, pixels) = planar_scene(0.2);
+        let line: Vec<Point2> = (0..6)
+            .map(|i| Point2::from_f32(10.0 * i as f32, 5.0 * i as f32))
+            .collect();
+        assert!(pixel_spread(&line, &[true; 6]) < 1e-3);
+        let square = [(0.0, 0.0), (20.0, 0.0), (0.0, 20.0), (20.0, 20.0)]
+            .map(|(x, y)| Point2::from_f32(x, y));
+        assert!((pixel_spread(&square, &[true; 4]) - 10.0).abs() < 1e-3);
+        assert_eq!(pixel_spread(&square, &[true, false, false, false]), 0.0);
+        let wide = ObjectPoseConfig {
+            min_spread_px: 1000.0,
+            ..cfg
+        };
+        assert_eq!(checked(&model, &pixels, &wide).trust, PoseTrust::PoorSpread);
+        // A tiny target (2 cm wide at 1 m): exact pixels, but the pose is barely constrained.
+        // (Its 2.5 px spread is flagged first; without that check, the conditioning.)
+        let (model, _, pixels) = planar_scene(0.02);
+        assert_eq!(checked(&model, &pixels, &cfg).trust, PoseTrust::PoorSpread);
+        let any_spread = ObjectPoseConfig {
+            min_spread_px: 0.0,
+            ..cfg
+        };
+        let r = checked(&model, &pixels, &any_spread);
+        assert_eq!(r.trust, PoseTrust::IllConditioned, "{r:?}");
+        assert!(r.sigma_m > 0.01 || r.sigma_deg > 2.0);
     }
 
     trait PoseErr {
