@@ -332,7 +332,7 @@ def ours_matching(args, block, n, window, occluded, refine="junction"):
             right += np.hypot(x - truth[0], y - truth[1]) <= 1.0
     # Pose error: the estimate maps object (= frame-1 camera) points into camera k.
     R1, t1 = poses[0]
-    terr, rerr, inl = [], [], []
+    terr, rerr, inl, trusted = [], [], [], []
     for r in est:
         f = int(r[0])
         t = np.array([float(v) for v in r[1:4]])
@@ -356,6 +356,8 @@ def ours_matching(args, block, n, window, occluded, refine="junction"):
         dR = R @ Rt.T
         rerr.append(np.degrees(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1, 1))))
         inl.append(int(r[8]))
+        trusted.append(len(r) < 14 or r[13] == "trusted")
+    good = [i for i, t in enumerate(trusted) if t]
     pose = {
         "frames": len(est),
         "t_cm_median": float(np.median(terr)) if terr else None,
@@ -363,6 +365,10 @@ def ours_matching(args, block, n, window, occluded, refine="junction"):
         "r_deg_median": float(np.median(rerr)) if rerr else None,
         "r_deg_max": float(np.max(rerr)) if rerr else None,
         "inliers_median": float(np.median(inl)) if inl else None,
+        "inliers_min": int(np.min(inl)) if inl else None,
+        "trusted": len(good),
+        "trusted_t_cm_max": float(max(terr[i] for i in good)) if good else None,
+        "trusted_r_deg_max": float(max(rerr[i] for i in good)) if good else None,
     }
     return right, total, m, pose
 
@@ -400,7 +406,8 @@ def main():
                   f"(p99 {m['ms_p99']:.2f}); box prec@20 {fmt(m['precision_20px'])} AUC {fmt(m['success_auc'])}, lost {m['lost_frames']}, redet {m['redetections']}")
             print(f"  {'':18} pose (PnP from depth) in {pose['frames']} frames: centre error median {fmt(pose['t_cm_median'], 2)} cm "
                   f"(max {fmt(pose['t_cm_max'], 2)}), rotation median {fmt(pose['r_deg_median'], 2)} deg (max {fmt(pose['r_deg_max'], 2)}), "
-                  f"inliers median {fmt(pose['inliers_median'], 0)}")
+                  f"inliers median {fmt(pose['inliers_median'], 0)} (min {pose['inliers_min']}); trusted {pose['trusted']}, "
+                  f"their max {fmt(pose['trusted_t_cm_max'], 2)} cm, {fmt(pose['trusted_r_deg_max'], 2)} deg")
         for method in ("sift", "harris-sift"):
             right, total, ms = matching_accuracy(args.block, n, method, occ)
             share = right / total if total else float("nan")
