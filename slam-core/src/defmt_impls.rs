@@ -405,6 +405,10 @@ fn every_public_type_is_format() {
     is_format::<object::detector::PixelRect>();
     is_format::<object::detector::NoDetector>();
     is_format::<object::detector::BoxList<'static>>();
+    is_format::<object::pose::DepthEdgeConfig>();
+    is_format::<object::pose::PoseTrust>();
+    is_format::<object::pose::ObjectPoseConfig>();
+    is_format::<object::pose::ObjectPose>();
     is_format::<object::redetect::RedetectConfig>();
     is_format::<object::redetect::TemplateRedetector<2>>();
     is_format::<object::repurify::RepurifyConfig>();
