@@ -536,11 +536,7 @@ pub fn track_frames(
     source: FrameSource<'_>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Tracked> {
-    let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(cfg.width, cfg.height, &cfg.pyramid)];
-    let mut resources = Box::new(HostResources::with_pixels(pixels));
-    let tracker: HostTracker<'_> = Tracker::new(&mut resources, cfg, camera)
-        .map_err(|e| Error::data(format!("{}: {e}", source.name)))?;
-    track_with(tracker, n, source, progress)
+    track_with::<HOST_MAX_POINTS, HOST_KEYFRAMES, HOST_CANDIDATES>(camera, cfg, n, source, progress)
 }
 
 /// The embedded tracker's buffers (the firmware's capacities), pixel storage on the heap.
@@ -557,21 +553,25 @@ pub fn track_frames_embedded(
     source: FrameSource<'_>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Tracked> {
-    let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(cfg.width, cfg.height, &cfg.pyramid)];
-    let mut resources = Box::new(EmbeddedHostResources::with_pixels(pixels));
-    let tracker: Tracker<'_, EMBEDDED_MAX_POINTS, EMBEDDED_KEYFRAMES, EMBEDDED_CANDIDATES> =
-        Tracker::new(&mut resources, cfg, camera)
-            .map_err(|e| Error::data(format!("{}: {e}", source.name)))?;
-    track_with(tracker, n, source, progress)
+    track_with::<EMBEDDED_MAX_POINTS, EMBEDDED_KEYFRAMES, EMBEDDED_CANDIDATES>(
+        camera, cfg, n, source, progress,
+    )
 }
 
-/// The frame loop of [`track_frames`] over any tracker that copies its frames in.
+/// [`track_frames`] with a tracker of capacities `N, K, C` that copies its frames in: its
+/// resources (pixel storage on the heap), then the frame loop.
 fn track_with<const N: usize, const K: usize, const C: usize>(
-    mut tracker: Tracker<'_, N, K, C, Copied>,
+    camera: PinholeCamera,
+    cfg: TrackerConfig,
     n: usize,
     source: FrameSource<'_>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Tracked> {
+    let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(cfg.width, cfg.height, &cfg.pyramid)];
+    let mut resources: Box<TrackerResources<N, K, C, Vec<u8>>> =
+        Box::new(TrackerResources::with_pixels(pixels));
+    let mut tracker: Tracker<'_, N, K, C, Copied> = Tracker::new(&mut resources, cfg, camera)
+        .map_err(|e| Error::data(format!("{}: {e}", source.name)))?;
     let FrameSource {
         name: _,
         load,

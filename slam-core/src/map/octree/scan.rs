@@ -267,10 +267,7 @@ impl Octree<'_> {
         points: impl IntoIterator<Item = [f32; 3]>,
         set: &mut UpdateSet<'_>,
     ) -> Result<ScanReport, Error> {
-        let o = self
-            .grid
-            .fixed(origin)
-            .ok_or(Error::BadParameter("scan origin outside the map"))?;
+        let o = self.scan_origin(origin)?;
         let mut report = ScanReport::default();
         set.clear();
         for p in points {
@@ -279,13 +276,7 @@ impl Octree<'_> {
                 report.skipped += 1;
             }
         }
-        self.apply(set, &mut report);
-        if report.refused > 0 {
-            return Err(Error::MapFull {
-                refused: report.refused,
-            });
-        }
-        Ok(report)
+        self.finish(set, report)
     }
 
     /// Inserts a scan as [`Octree::insert_points`] does, after reducing the points to the
@@ -304,10 +295,7 @@ impl Octree<'_> {
         ends: &mut UpdateSet<'_>,
         set: &mut UpdateSet<'_>,
     ) -> Result<ScanReport, Error> {
-        let o = self
-            .grid
-            .fixed(origin)
-            .ok_or(Error::BadParameter("scan origin outside the map"))?;
+        let o = self.scan_origin(origin)?;
         let mut report = ScanReport::default();
         set.clear();
         ends.clear();
@@ -323,13 +311,7 @@ impl Octree<'_> {
             }
         }
         self.cast_to_cells(origin, o, ends, set, &mut report);
-        self.apply(set, &mut report);
-        if report.refused > 0 {
-            return Err(Error::MapFull {
-                refused: report.refused,
-            });
-        }
-        Ok(report)
+        self.finish(set, report)
     }
 
     /// Casts a ray from `origin` (`o` in fixed point) to the centre of every cell of `ends`
@@ -424,6 +406,29 @@ impl Octree<'_> {
         let t = world_from_camera.translation;
         let points = depth_points(depth, camera, world_from_camera, pixel_step);
         self.insert_points_discretized([t.x, t.y, t.z], points, ends, set)
+    }
+
+    /// A scan's origin in fixed point, or an error when it is outside the tree.
+    fn scan_origin(&self, origin: [f32; 3]) -> Result<Fixed3, Error> {
+        self.grid
+            .fixed(origin)
+            .ok_or(Error::BadParameter("scan origin outside the map"))
+    }
+
+    /// Applies what is left in `set` and ends the scan: its report, or [`Error::MapFull`]
+    /// when updates were refused.
+    fn finish(
+        &mut self,
+        set: &mut UpdateSet<'_>,
+        mut report: ScanReport,
+    ) -> Result<ScanReport, Error> {
+        self.apply(set, &mut report);
+        if report.refused > 0 {
+            return Err(Error::MapFull {
+                refused: report.refused,
+            });
+        }
+        Ok(report)
     }
 
     /// Applies the set (free cells, then occupied ones) and empties it.
