@@ -14,6 +14,7 @@ use crate::features::grid::CandidateBuffer;
 use crate::geometry::fundamental::Fundamental;
 use crate::geometry::se3::Pose;
 use crate::image::{DepthView, FrameAccess, ImageView, ImageViewMut, Pyramid};
+use crate::map::file::{MapReader, MapWriter, Section, SectionReader};
 use crate::map::octree::{Leaves, Octree, SliceSink, UpdateSet};
 use crate::object::corners::CornerScratch;
 use crate::object::tracker::ObjectSlot;
@@ -264,6 +265,49 @@ impl Format for SliceSink<'_> {
     }
 }
 
+impl Format for MapWriter<'_> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(f, "MapWriter {{ {} bytes written }}", self.bytes_used());
+    }
+}
+
+impl Format for MapReader<'_> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "MapReader {{ version {}, {} bytes, {} sections }}",
+            self.version(),
+            self.file_len(),
+            self.section_count()
+        );
+    }
+}
+
+impl Format for Section<'_> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "Section {{ tag {=[u8]:a}, {} records, {} bytes }}",
+            &self.tag[..],
+            self.records,
+            self.bytes().len()
+        );
+    }
+}
+
+impl Format for SectionReader<'_> {
+    fn format(&self, f: Formatter<'_>) {
+        let tag = self.tag();
+        write!(
+            f,
+            "SectionReader {{ tag {=[u8]:a}, at {}, {} left }}",
+            &tag[..],
+            self.position(),
+            self.remaining()
+        );
+    }
+}
+
 impl<const N: usize> Format for VotingScratch<N> {
     fn format(&self, f: Formatter) {
         write!(f, "VotingScratch {{ capacity: {} }}", N)
@@ -347,6 +391,12 @@ fn every_public_type_is_format() {
     is_format::<map::octree::ScanReport>();
     is_format::<map::octree::UpdateSet<'static>>();
     is_format::<map::octree::SliceSink<'static>>();
+    is_format::<map::file::Crc32>();
+    is_format::<map::file::MapFileError>();
+    is_format::<map::file::MapWriter<'static>>();
+    is_format::<map::file::MapReader<'static>>();
+    is_format::<map::file::Section<'static>>();
+    is_format::<map::file::SectionReader<'static>>();
     is_format::<sensor::DepthFormat>();
     is_format::<sensor::FrameInfo>();
     is_format::<sensor::Buffer>();
