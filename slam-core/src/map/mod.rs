@@ -1,6 +1,7 @@
 //! Maps a robot can plan in: the occupancy [`octree`] (free, occupied and unknown space in a
-//! node pool the caller owns, readable by OctoMap), and the [`file`] container that saved maps
-//! are written in (a versioned, CRC-checked binary file of tagged sections, over byte slices).
+//! node pool the caller owns, readable by OctoMap), and the [`file`](mod@file) container that
+//! saved maps are written in (a versioned, CRC-checked binary file of tagged sections, over
+//! byte slices).
 
 pub mod file;
 pub mod octree;
