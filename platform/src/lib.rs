@@ -1,5 +1,7 @@
 //! Host platform crate (std): everything that touches files, the terminal or the heap.
 //!
+//! - [`backend`]: the core's back end on the host (`slam run --backend`): the keyframe map's
+//!   storage and the refined trajectory.
 //! - [`dataset`]: TUM RGB-D, KITTI odometry and 7-Scenes folders, with a lazy frame iterator,
 //!   TUM list parsing and `associate.py`-exact association, cameras.
 //! - [`image`]: PNG/JPEG decoding to 8-bit gray (OpenCV's BT.601 luma) and depth in metres.
@@ -25,6 +27,7 @@
 //! around are returned as [`Warning`]s.
 #![deny(missing_docs)]
 
+pub mod backend;
 pub mod cloud;
 pub mod dataset;
 pub mod error;

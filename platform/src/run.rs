@@ -22,6 +22,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use slam_core::backend::BackendMode;
 use slam_core::image::{Copied, DepthView, Frame, ImageView};
 use slam_core::tracking::embedded::{
     embedded_config, EMBEDDED_CANDIDATES, EMBEDDED_KEYFRAMES, EMBEDDED_MAX_POINTS,
@@ -31,6 +32,7 @@ use slam_core::{
     Clock, FrameOutput, PinholeCamera, Tracker, TrackerConfig, TrackerResources, TrackingState,
 };
 
+use crate::backend::{backend_config, BackendTally, HostBackendStorage, RefinedTrajectory};
 use crate::dataset::{Dataset, Layout};
 use crate::error::{shown, Error, Result};
 use crate::eval::{evaluate, EvalOptions, EvalReport};
@@ -98,6 +100,8 @@ pub struct RunSummary {
     pub not_evaluated: Option<String>,
     /// Warnings for people (distortion ignored, ...).
     pub warnings: Vec<String>,
+    /// What the back end did (`None` when it was off).
+    pub backend: Option<BackendTally>,
 }
 
 impl RunSummary {
@@ -161,6 +165,9 @@ pub struct RunOptions {
     /// The tracker: the host's full one (default), or the firmware's embedded one on frames
     /// scaled to 320x240 ([`crate::profile`]).
     pub profile: Profile,
+    /// The back end (`None`: off, the tracker alone). Default: local bundle adjustment for
+    /// the full profile; off for the embedded one, whose firmware has none.
+    pub backend: Option<BackendMode>,
 }
 
 impl Default for RunOptions {
@@ -174,6 +181,7 @@ impl Default for RunOptions {
             cell_memory_frames: None,
             cell_dilation: None,
             profile: Profile::Full,
+            backend: Some(BackendMode::LocalBundleAdjustment),
         }
     }
 }
@@ -348,13 +356,16 @@ pub fn run_dataset(
     };
     let cfg = options.tracker_config(w, h);
     let tracked = match options.profile {
-        Profile::Full => track_frames(camera, cfg, n, source, progress)?,
-        Profile::Embedded => track_frames_embedded(camera, cfg, n, source, progress)?,
+        Profile::Full => track_frames(camera, cfg, n, source, options.backend, progress)?,
+        Profile::Embedded => {
+            track_frames_embedded(camera, cfg, n, source, options.backend, progress)?
+        }
     };
     let Tracked {
         frames,
         trajectory,
         keyframes,
+        backend,
     } = tracked;
     let gt = dataset.ground_truth.len();
     let (report, not_evaluated) = if gt == 0 {
@@ -386,6 +397,7 @@ pub fn run_dataset(
         report,
         not_evaluated,
         warnings,
+        backend,
     })
 }
 
@@ -511,6 +523,8 @@ pub struct Tracked {
     pub trajectory: Trajectory,
     /// The keyframes.
     pub keyframes: Trajectory,
+    /// What the back end did (`None` when it was off).
+    pub backend: Option<BackendTally>,
 }
 
 /// Where [`track_frames`] gets its frames.
@@ -528,15 +542,19 @@ pub struct FrameSource<'a> {
 }
 
 /// Runs the host tracker (configured by `cfg`, whose size the frames must have) over `n`
-/// frames of `source`, calling `progress(i + 1, n)` after each.
+/// frames of `source`, with the back end in `backend` mode (`None`: off), calling
+/// `progress(i + 1, n)` after each.
 pub fn track_frames(
     camera: PinholeCamera,
     cfg: TrackerConfig,
     n: usize,
     source: FrameSource<'_>,
+    backend: Option<BackendMode>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Tracked> {
-    track_with::<HOST_MAX_POINTS, HOST_KEYFRAMES, HOST_CANDIDATES>(camera, cfg, n, source, progress)
+    track_with::<HOST_MAX_POINTS, HOST_KEYFRAMES, HOST_CANDIDATES>(
+        camera, cfg, n, source, backend, progress,
+    )
 }
 
 /// The embedded tracker's buffers (the firmware's capacities), pixel storage on the heap.
@@ -551,10 +569,18 @@ pub fn track_frames_embedded(
     cfg: TrackerConfig,
     n: usize,
     source: FrameSource<'_>,
+    backend: Option<BackendMode>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Tracked> {
+    if backend.is_some() {
+        return Err(Error::data(format!(
+            "{}: the embedded profile has no back end (the firmware runs the tracker alone); \
+             use --backend off with --profile embedded",
+            source.name
+        )));
+    }
     track_with::<EMBEDDED_MAX_POINTS, EMBEDDED_KEYFRAMES, EMBEDDED_CANDIDATES>(
-        camera, cfg, n, source, progress,
+        camera, cfg, n, source, None, progress,
     )
 }
 
@@ -565,6 +591,7 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
     cfg: TrackerConfig,
     n: usize,
     source: FrameSource<'_>,
+    backend_mode: Option<BackendMode>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Tracked> {
     let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(cfg.width, cfg.height, &cfg.pyramid)];
@@ -580,6 +607,16 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
         keep_points,
     } = source;
     let (w, h) = (tracker.config().width, tracker.config().height);
+    let mut storage = backend_mode.map(|_| HostBackendStorage::<N>::new());
+    let mut backend = match (storage.as_mut(), backend_mode) {
+        (Some(s), Some(mode)) => Some(
+            s.backend(backend_config(mode))
+                .map_err(|e| Error::data(format!("{}: back end: {e}", source.name)))?,
+        ),
+        _ => None,
+    };
+    let mut refined = RefinedTrajectory::default();
+    let mut tally = BackendTally::default();
     let mut clock = HostClock(Instant::now());
     let mut frames = Vec::with_capacity(n);
     let mut poses = Vec::new();
@@ -613,7 +650,25 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
             None => tracker.process(&frame, &mut clock),
         }
         .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
-        let seconds = t0.elapsed().as_secs_f64();
+        let mut seconds = t0.elapsed().as_secs_f64();
+        if let (Some(p), Some(kf)) = (&out.world_from_camera, tracker.newest_keyframe()) {
+            refined.frame(f.stamp, p, kf.frame, &kf.world_from_camera);
+            if out.keyframe {
+                refined.keyframe_made(kf.frame, f.stamp);
+            }
+        }
+        if let Some(b) = backend.as_mut() {
+            let t1 = Instant::now();
+            b.frame_done(&tracker);
+            if out.keyframe {
+                let r = b
+                    .keyframe_made(&mut tracker)
+                    .map_err(|e| Error::data(format!("{}: back end: {e}", where_())))?;
+                refined.update(b.map());
+                tally.add(&r, t1.elapsed().as_secs_f64());
+            }
+            seconds += t1.elapsed().as_secs_f64();
+        }
         let rejection = f
             .mask
             .as_ref()
@@ -652,9 +707,15 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
         });
         progress(i + 1, n);
     }
+    if backend.is_some() {
+        let (frame_poses, keyframe_poses) = refined.poses();
+        poses = frame_poses;
+        kfs = keyframe_poses;
+    }
     Ok(Tracked {
         frames,
         trajectory: Trajectory::from_poses(poses),
         keyframes: Trajectory::from_poses(kfs),
+        backend: backend.map(|_| tally),
     })
 }

@@ -184,7 +184,7 @@ pub fn run_case(case: &SweepCase, cfg: &TrackerConfig) -> Result<CaseResult> {
         mask_prior: false,
         keep_points: false,
     };
-    let tracked = track_frames(camera, cfg, indices.len(), source, &mut |_, _| {})?;
+    let tracked = track_frames(camera, cfg, indices.len(), source, None, &mut |_, _| {})?;
     let gt = ground_truth(&synth, &indices);
     evaluate_case(case, &indices, tracked.frames, &tracked.trajectory, &gt)
 }

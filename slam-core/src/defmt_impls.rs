@@ -9,12 +9,14 @@
 
 use defmt::{write, Format, Formatter};
 
+use crate::backend::{AssociationScratch, Backend, BackendScratch, WindowScratch};
 use crate::features::extractor::Extractor;
 use crate::features::grid::CandidateBuffer;
 use crate::geometry::fundamental::Fundamental;
 use crate::geometry::se3::Pose;
 use crate::image::{DepthView, FrameAccess, ImageView, ImageViewMut, Pyramid};
 use crate::map::file::{MapReader, MapWriter, Section, SectionReader};
+use crate::map::keyframe_map::{KeyframeMap, KeyframeRecord};
 use crate::map::octree::{Leaves, Octree, SliceSink, UpdateSet};
 use crate::object::corners::CornerScratch;
 use crate::object::tracker::ObjectSlot;
@@ -331,6 +333,64 @@ impl<const N: usize> Format for DynamicState<N> {
     }
 }
 
+impl Format for KeyframeRecord {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "KeyframeRecord {{ id {}, frame {}, {} observations, world_from_camera: {} }}",
+            self.id, self.frame, self.observations, self.world_from_camera
+        );
+    }
+}
+
+impl Format for KeyframeMap<'_> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "KeyframeMap {{ {} keyframes, {} landmarks, {} observations }}",
+            self.len(),
+            self.landmark_count(),
+            self.observation_count()
+        );
+    }
+}
+
+impl<const N: usize> Format for AssociationScratch<N> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(f, "AssociationScratch {{ {} points }}", self.depths().len());
+    }
+}
+
+impl<const O: usize> Format for WindowScratch<O> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "WindowScratch {{ {} keyframes }}",
+            self.keyframes().len()
+        );
+    }
+}
+
+impl<const N: usize, const P: usize, const L: usize, const O: usize> Format
+    for BackendScratch<N, P, L, O>
+{
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "BackendScratch {{ poses {}, points {}, observations {} }}",
+            P, L, O
+        );
+    }
+}
+
+impl<const N: usize, const P: usize, const L: usize, const O: usize> Format
+    for Backend<'_, N, P, L, O>
+{
+    fn format(&self, f: Formatter<'_>) {
+        write!(f, "Backend {{ map: {} }}", self.map());
+    }
+}
+
 /// Compile-time check that every public type of the crate implements `Format`.
 #[allow(dead_code)]
 fn every_public_type_is_format() {
@@ -397,6 +457,24 @@ fn every_public_type_is_format() {
     is_format::<map::file::MapReader<'static>>();
     is_format::<map::file::Section<'static>>();
     is_format::<map::file::SectionReader<'static>>();
+    is_format::<map::keyframe_map::KeyframeRecord>();
+    is_format::<map::keyframe_map::CredibilityHistory>();
+    is_format::<map::keyframe_map::Landmark>();
+    is_format::<map::keyframe_map::MapObservation>();
+    is_format::<map::keyframe_map::NewObservation>();
+    is_format::<map::keyframe_map::MapStats>();
+    is_format::<map::keyframe_map::InsertReport>();
+    is_format::<map::keyframe_map::KeyframeMap<'static>>();
+    is_format::<backend::AssociationConfig>();
+    is_format::<backend::AssociationScratch<4>>();
+    is_format::<backend::WindowConfig>();
+    is_format::<backend::LocalBaReport>();
+    is_format::<backend::WindowScratch<4>>();
+    is_format::<backend::BackendMode>();
+    is_format::<backend::BackendConfig>();
+    is_format::<backend::BackendReport>();
+    is_format::<backend::BackendScratch<4, 2, 4, 8>>();
+    is_format::<backend::Backend<'static, 4, 2, 4, 8>>();
     is_format::<sensor::DepthFormat>();
     is_format::<sensor::FrameInfo>();
     is_format::<sensor::Buffer>();

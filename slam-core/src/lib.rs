@@ -92,6 +92,7 @@
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod backend;
 pub mod config;
 #[cfg(any(test, feature = "conformance"))]
 pub mod conformance;
@@ -102,6 +103,7 @@ pub mod geometry;
 pub mod image;
 pub mod map;
 pub mod object;
+pub mod optim;
 pub mod sensor;
 pub mod tracking;
 

@@ -105,6 +105,16 @@ impl<const N: usize> CorrespondenceSet<N> {
         true
     }
 
+    /// Sets each point's world position to that of its keyframe point in `points` (after the
+    /// back end moved the keyframe's points); points without one keep theirs.
+    pub(crate) fn refresh_world(&mut self, points: &[crate::tracking::keyframe::MapPoint]) {
+        for (w, &i) in self.world.iter_mut().zip(self.landmark.iter()) {
+            if let Some(mp) = points.get(usize::from(i)) {
+                *w = mp.world;
+            }
+        }
+    }
+
     /// Index of each point in its keyframe.
     pub fn landmarks(&self) -> &[u16] {
         &self.landmark

@@ -121,6 +121,16 @@ impl<const N: usize, const K: usize> Keyframes<N, K> {
         self.slots.get_mut(i)
     }
 
+    /// The kept keyframe made from frame `frame`, to change.
+    pub fn find_mut(&mut self, frame: u32) -> Option<&mut Keyframe<N>> {
+        let (head, len) = (self.head, self.len);
+        let i = (0..len).find_map(|i| {
+            let s = head.checked_add(i)?.checked_rem(K)?;
+            (self.slots.get(s)?.frame == frame).then_some(s)
+        })?;
+        self.slots.get_mut(i)
+    }
+
     /// A cleared slot for a new keyframe: a free one, or the oldest's when all `K` are held
     /// (the oldest keyframe is then retired). `None` only when `K` is 0.
     fn push_slot(&mut self, frame: u32, world_from_camera: Pose) -> Option<&mut Keyframe<N>> {

@@ -200,6 +200,57 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         self.buf.keyframes.iter()
     }
 
+    /// The newest keyframe, the one the points are tracked from.
+    pub fn newest_keyframe(&self) -> Option<&Keyframe<N>> {
+        self.buf.keyframes.newest()
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &PinholeCamera {
+        &self.camera
+    }
+
+    /// Sequence number of the last frame processed (1 for the first).
+    pub fn frame(&self) -> u32 {
+        self.frame
+    }
+
+    /// Moves the keyframe made from frame `frame` to `world_from_camera` and each of its
+    /// points `i` to `world_of(i)` when that gives a position (the back end's refinement).
+    /// When it is the newest keyframe, the tracked points take the new positions and the
+    /// camera keeps its pose relative to the keyframe. Returns false when no kept keyframe
+    /// was made from `frame` or the pose is not finite.
+    pub fn adjust_keyframe(
+        &mut self,
+        frame: u32,
+        world_from_camera: Pose,
+        mut world_of: impl FnMut(usize) -> Option<[f32; 3]>,
+    ) -> bool {
+        if !world_from_camera.is_finite() {
+            return false;
+        }
+        let newest = self.buf.keyframes.newest().map(|k| k.frame) == Some(frame);
+        let Some(kf) = self.buf.keyframes.find_mut(frame) else {
+            return false;
+        };
+        let old = kf.world_from_camera;
+        kf.world_from_camera = world_from_camera;
+        for (i, mp) in kf.points.iter_mut().enumerate() {
+            if let Some(w) = world_of(i).filter(|w| w.iter().all(|v| v.is_finite())) {
+                mp.world = w;
+            }
+        }
+        if newest {
+            self.buf.correspondences.refresh_world(&kf.points);
+            // camera_from_keyframe stays: cfw' = (cfw * wfk_old) * wfk_new^-1.
+            let camera_from_keyframe = self.camera_from_world.compose(&old);
+            self.camera_from_world = camera_from_keyframe
+                .compose(&world_from_camera.inverse())
+                .renormalised();
+        }
+        true
+    }
+
     /// The points being tracked, as the last frame left them.
     pub fn correspondences(&self) -> &CorrespondenceSet<N> {
         &self.buf.correspondences

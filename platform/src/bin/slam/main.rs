@@ -137,9 +137,27 @@ struct RunArgs {
     /// scaled to 320x240 (640x480 datasets are halved, intrinsics too).
     #[arg(long, value_enum, default_value_t = ProfileArg::Full)]
     profile: ProfileArg,
+    /// The back end, per keyframe: `off` (the tracker alone), `map` (keyframes share
+    /// landmarks, nothing optimised) or `local-ba` (the map and a local bundle adjustment of
+    /// the newest keyframe's window). Default `local-ba`, or `off` with `--profile embedded`
+    /// (the firmware runs the tracker alone). With the back end, trajectory.txt holds the
+    /// refined poses, each frame placed by its keyframe's final pose (as ORB-SLAM2 writes it).
+    #[arg(long, value_enum)]
+    backend: Option<BackendArg>,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
+}
+
+/// `--backend`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum BackendArg {
+    /// The tracker alone.
+    Off,
+    /// The keyframe map, nothing optimised.
+    Map,
+    /// The keyframe map and local bundle adjustment.
+    LocalBa,
 }
 
 /// `--profile`.
@@ -466,6 +484,13 @@ fn run(args: &RunArgs) -> Result<()> {
             ProfileArg::Full => platform::profile::Profile::Full,
             ProfileArg::Embedded => platform::profile::Profile::Embedded,
         },
+        backend: match (args.backend, args.profile) {
+            (None, ProfileArg::Embedded) | (Some(BackendArg::Off), _) => None,
+            (Some(BackendArg::Map), _) => Some(slam_core::backend::BackendMode::MapOnly),
+            (None, ProfileArg::Full) | (Some(BackendArg::LocalBa), _) => {
+                Some(slam_core::backend::BackendMode::LocalBundleAdjustment)
+            }
+        },
     };
     let summary =
         platform::run::run_dataset(&dataset, &options, &mut |i, _| bar.set_position(i as u64))?;
@@ -506,6 +531,17 @@ fn run(args: &RunArgs) -> Result<()> {
             "keyframes": summary.keyframes.len(),
             "time_per_frame_ms": { "median": median, "p99": p99 },
             "profile": profile_name,
+            "backend": summary.backend.map(|b| serde_json::json!({
+                "keyframes": b.keyframes,
+                "association_rate": b.association_rate(),
+                "local_ba": b.local_ba,
+                "detached": b.detached,
+                "excluded_by_credibility": b.excluded_by_credibility,
+                "beyond_huber": b.beyond_huber,
+                "rejected_landmarks": b.rejected,
+                "retired_keyframes": b.retired,
+                "ms_per_keyframe": if b.keyframes > 0 { 1e3 * b.seconds / b.keyframes as f64 } else { 0.0 },
+            })),
             "dynamic_rejection": {
                 "enabled": options.dynamic_rejection,
                 "removed": { "prior": by_prior, "voting": by_voting, "epipolar": by_epipolar },
@@ -537,6 +573,20 @@ fn run(args: &RunArgs) -> Result<()> {
             summary.lost(),
             summary.keyframes.len()
         );
+        match &summary.backend {
+            Some(b) => {
+                s += &format!(
+                    "back end          {} keyframes, {:.1}% of their points associated, {} local BAs, {:.2} ms per keyframe, {} observations detached, {} keyframes retired\n",
+                    b.keyframes,
+                    100.0 * b.association_rate(),
+                    b.local_ba,
+                    if b.keyframes > 0 { 1e3 * b.seconds / b.keyframes as f64 } else { 0.0 },
+                    b.detached,
+                    b.retired
+                );
+            }
+            None => s += "back end          off\n",
+        }
         if options.dynamic_rejection {
             s += &format!(
                 "dynamic points    removed {by_prior} by the prior, {by_voting} by voting, {by_epipolar} by the epipolar filter\n"

@@ -1,0 +1,223 @@
+//! The core's back end on the host (`slam run --backend`): the keyframe map's storage on the
+//! heap, and the refined trajectory.
+//!
+//! The trajectory of a run with the back end is written as ORB-SLAM2's `SaveTrajectoryTUM`
+//! writes it: each frame is stored relative to the keyframe it was tracked from, and placed
+//! at the end by that keyframe's final, refined pose. The keyframes' own poses are their
+//! final ones. A keyframe the map has retired keeps the last pose it had there.
+
+use std::collections::HashMap;
+
+use nalgebra::Isometry3;
+use slam_core::backend::{Backend, BackendConfig, BackendMode, BackendReport, BackendScratch};
+use slam_core::map::keyframe_map::{KeyframeMap, KeyframeRecord, Landmark, MapObservation};
+use slam_core::Pose;
+
+use crate::pose::isometry_from_pose;
+use crate::run::HOST_MAX_POINTS;
+use crate::trajectory::StampedPose;
+
+/// Keyframes the host's map holds.
+pub const HOST_MAP_KEYFRAMES: usize = 256;
+/// Landmarks the host's map holds.
+pub const HOST_MAP_LANDMARKS: usize = 65_536;
+/// Observations the host's map holds (about 1,000 per keyframe).
+pub const HOST_MAP_OBSERVATIONS: usize = 262_144;
+/// Poses of the host's local bundle adjustment (window and fixed keyframes).
+pub const HOST_BA_POSES: usize = 16;
+/// Landmarks of the host's local bundle adjustment.
+pub const HOST_BA_LANDMARKS: usize = 2_000;
+/// Observations of the host's local bundle adjustment.
+pub const HOST_BA_OBSERVATIONS: usize = 10_000;
+
+/// The host back end's scratch for keyframes of `N` points.
+pub type HostBackendScratch<const N: usize = HOST_MAX_POINTS> =
+    BackendScratch<N, HOST_BA_POSES, HOST_BA_LANDMARKS, HOST_BA_OBSERVATIONS>;
+
+/// The host back end for keyframes of `N` points.
+pub type HostBackend<'s, const N: usize = HOST_MAX_POINTS> =
+    Backend<'s, N, HOST_BA_POSES, HOST_BA_LANDMARKS, HOST_BA_OBSERVATIONS>;
+
+/// The storage of the host's keyframe map and back end (keyframes of `N` points), on the
+/// heap.
+pub struct HostBackendStorage<const N: usize = HOST_MAX_POINTS> {
+    keyframes: Vec<KeyframeRecord>,
+    landmarks: Vec<Landmark>,
+    observations: Vec<MapObservation>,
+    scratch: Box<HostBackendScratch<N>>,
+}
+
+impl<const N: usize> std::fmt::Debug for HostBackendStorage<N> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HostBackendStorage")
+            .field("keyframes", &self.keyframes.len())
+            .field("landmarks", &self.landmarks.len())
+            .field("observations", &self.observations.len())
+            .finish()
+    }
+}
+
+impl<const N: usize> Default for HostBackendStorage<N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const N: usize> HostBackendStorage<N> {
+    /// Storage for the host's capacities.
+    pub fn new() -> Self {
+        Self {
+            keyframes: vec![KeyframeRecord::EMPTY; HOST_MAP_KEYFRAMES],
+            landmarks: vec![Landmark::EMPTY; HOST_MAP_LANDMARKS],
+            observations: vec![MapObservation::EMPTY; HOST_MAP_OBSERVATIONS],
+            scratch: Box::default(),
+        }
+    }
+
+    /// Bytes of the storage.
+    pub fn bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.keyframes.len() * size_of::<KeyframeRecord>()
+            + self.landmarks.len() * size_of::<Landmark>()
+            + self.observations.len() * size_of::<MapObservation>()
+            + size_of::<HostBackendScratch<N>>()
+    }
+
+    /// A back end over this storage.
+    pub fn backend(&mut self, cfg: BackendConfig) -> Result<HostBackend<'_, N>, slam_core::Error> {
+        let map = KeyframeMap::new(
+            &mut self.keyframes,
+            &mut self.landmarks,
+            &mut self.observations,
+        )?;
+        Backend::new(cfg, map, &mut self.scratch)
+    }
+}
+
+/// The back end's settings for `slam run --backend`.
+pub fn backend_config(mode: BackendMode) -> BackendConfig {
+    let mut cfg = BackendConfig::default();
+    cfg.mode = mode;
+    cfg
+}
+
+/// The frames of a run, each relative to its reference keyframe, and the keyframes' latest
+/// poses: the refined trajectory.
+#[derive(Debug, Default)]
+pub struct RefinedTrajectory {
+    /// Per posed frame: stamp, the reference keyframe's frame number, keyframe_from_camera.
+    frames: Vec<(f64, u32, Isometry3<f64>)>,
+    /// Latest world_from_camera of each keyframe, by its frame number.
+    keyframes: HashMap<u32, Isometry3<f64>>,
+    /// The keyframes' stamps, by frame number.
+    keyframe_stamps: Vec<(u32, f64)>,
+}
+
+impl RefinedTrajectory {
+    /// Records a posed frame at `stamp`, at `world_from_camera`, tracked from the keyframe
+    /// made from tracker frame `keyframe` at `world_from_keyframe` (as it was then).
+    pub fn frame(
+        &mut self,
+        stamp: f64,
+        world_from_camera: &Pose,
+        keyframe: u32,
+        world_from_keyframe: &Pose,
+    ) {
+        let wk = isometry_from_pose(world_from_keyframe);
+        let wc = isometry_from_pose(world_from_camera);
+        self.keyframes.entry(keyframe).or_insert(wk);
+        self.frames.push((stamp, keyframe, wk.inverse() * wc));
+    }
+
+    /// Records that tracker frame `frame`, at `stamp`, became a keyframe.
+    pub fn keyframe_made(&mut self, frame: u32, stamp: f64) {
+        self.keyframe_stamps.push((frame, stamp));
+    }
+
+    /// Takes the poses of the keyframes in `map`.
+    pub fn update(&mut self, map: &KeyframeMap<'_>) {
+        for k in map.keyframes() {
+            self.keyframes
+                .insert(k.frame, isometry_from_pose(&k.world_from_camera));
+        }
+    }
+
+    /// The refined frame poses and keyframe poses.
+    pub fn poses(&self) -> (Vec<StampedPose>, Vec<StampedPose>) {
+        let frames = self
+            .frames
+            .iter()
+            .filter_map(|(stamp, kf, rel)| {
+                Some(StampedPose {
+                    stamp: *stamp,
+                    pose: self.keyframes.get(kf)? * rel,
+                })
+            })
+            .collect();
+        let keyframes = self
+            .keyframe_stamps
+            .iter()
+            .filter_map(|(f, stamp)| {
+                Some(StampedPose {
+                    stamp: *stamp,
+                    pose: *self.keyframes.get(f)?,
+                })
+            })
+            .collect();
+        (frames, keyframes)
+    }
+}
+
+/// What the back end did over a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BackendTally {
+    /// Keyframes taken.
+    pub keyframes: usize,
+    /// Keyframe points.
+    pub points: usize,
+    /// Points associated with an existing landmark.
+    pub associated: usize,
+    /// Local bundle adjustments run.
+    pub local_ba: usize,
+    /// Observations the local bundle adjustments detached.
+    pub detached: usize,
+    /// Observations the credibility rule excluded (Eq. 7), summed over the solves.
+    pub excluded_by_credibility: usize,
+    /// Observations beyond the Huber threshold, summed over the solves.
+    pub beyond_huber: usize,
+    /// Landmarks rejected by the commit rule (Eq. 8).
+    pub rejected: usize,
+    /// Keyframes retired from the map.
+    pub retired: usize,
+    /// Seconds spent in the back end.
+    pub seconds: f64,
+}
+
+impl BackendTally {
+    /// Adds one keyframe's report, which took `seconds`.
+    pub fn add(&mut self, r: &BackendReport, seconds: f64) {
+        self.keyframes += 1;
+        self.points += r.points;
+        self.associated += usize::from(r.insert.associated);
+        self.retired += usize::from(r.insert.retired);
+        self.seconds += seconds;
+        if let Some(ba) = &r.local_ba {
+            self.local_ba += usize::from(ba.bundle.is_some());
+            self.detached += ba.detached;
+            self.rejected += ba.rejected;
+            if let Some(b) = &ba.bundle {
+                self.excluded_by_credibility += b.observations_excluded_by_credibility;
+                self.beyond_huber += b.observations_beyond_huber;
+            }
+        }
+    }
+
+    /// Share of keyframe points associated with an existing landmark.
+    pub fn association_rate(&self) -> f64 {
+        if self.points == 0 {
+            0.0
+        } else {
+            self.associated as f64 / self.points as f64
+        }
+    }
+}

@@ -1,0 +1,289 @@
+//! The back end: a keyframe map that the tracker's keyframes join, refined by local bundle
+//! adjustment, once per keyframe and off the per-frame path.
+//!
+//! ```text
+//!   tracker keyframe --> associate (landmarks of the newest keyframes projected into it)
+//!                    --> insert into the KeyframeMap (shared landmarks, observations)
+//!                    --> local bundle adjustment of its window (Schur complement, Huber or
+//!                        the AGH study's credibility weights)
+//!                    --> the tracker's keyframe takes the refined pose and landmark positions
+//! ```
+//!
+//! A firmware or host loop calls [`Backend::frame_done`] after every frame (it folds the
+//! dynamic-point rejection's scores into the newest keyframe's observations) and
+//! [`Backend::keyframe_made`] after a frame that made a keyframe.
+//!
+//! - [`associate`]: the new keyframe's points find their landmarks.
+//! - [`local_ba`]: the window, the problem, the write-back.
+
+pub mod associate;
+pub mod local_ba;
+
+use fixed::types::U0F8;
+
+use crate::geometry::se3::Pose;
+use crate::image::FrameAccess;
+use crate::map::keyframe_map::{InsertReport, KeyframeMap, NewObservation, NO_LANDMARK};
+use crate::optim::bundle::{BundleConfig, LocalBundle};
+use crate::tracking::Tracker;
+use crate::Error;
+
+pub use associate::{associate, AssociationConfig, AssociationScratch};
+pub use local_ba::{local_bundle_adjustment, LocalBaReport, WindowConfig, WindowScratch};
+
+/// What the back end does with each keyframe.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum BackendMode {
+    /// The keyframe joins the map (association, shared landmarks); nothing is optimised.
+    MapOnly,
+    /// The map, and a local bundle adjustment of the newest keyframe's window.
+    LocalBundleAdjustment,
+}
+
+/// The back end's parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub struct BackendConfig {
+    /// What is done per keyframe. Default [`BackendMode::LocalBundleAdjustment`].
+    pub mode: BackendMode,
+    /// Association of a new keyframe's points with the map's landmarks.
+    pub association: AssociationConfig,
+    /// The local bundle adjustment's window.
+    pub window: WindowConfig,
+    /// The local bundle adjustment's solver.
+    pub bundle: BundleConfig,
+}
+
+impl Default for BackendConfig {
+    fn default() -> Self {
+        Self {
+            mode: BackendMode::LocalBundleAdjustment,
+            association: AssociationConfig::default(),
+            window: WindowConfig::default(),
+            bundle: BundleConfig::default(),
+        }
+    }
+}
+
+/// What the back end did with one keyframe.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct BackendReport {
+    /// Points of the keyframe.
+    pub points: usize,
+    /// What the insertion into the map did (associations, new landmarks, retirements).
+    pub insert: InsertReport,
+    /// The local bundle adjustment (`None` in [`BackendMode::MapOnly`]).
+    pub local_ba: Option<LocalBaReport>,
+    /// Keyframes of the tracker moved to the refined poses.
+    pub keyframes_adjusted: usize,
+}
+
+/// The back end's fixed-size scratch for keyframes of `N` points and a bundle of `P`
+/// poses, `L` points and `O` observations.
+pub struct BackendScratch<const N: usize, const P: usize, const L: usize, const O: usize> {
+    association: AssociationScratch<N>,
+    window: WindowScratch<O>,
+    bundle: LocalBundle<P, L, O>,
+}
+
+impl<const N: usize, const P: usize, const L: usize, const O: usize> core::fmt::Debug
+    for BackendScratch<N, P, L, O>
+{
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("BackendScratch")
+            .field("poses", &P)
+            .field("points", &L)
+            .field("observations", &O)
+            .finish()
+    }
+}
+
+impl<const N: usize, const P: usize, const L: usize, const O: usize> Default
+    for BackendScratch<N, P, L, O>
+{
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const N: usize, const P: usize, const L: usize, const O: usize> BackendScratch<N, P, L, O> {
+    /// Empty scratch (all zero bytes: a `static` of it is `.bss`).
+    pub const fn new() -> Self {
+        Self {
+            association: AssociationScratch::new(),
+            window: WindowScratch::new(),
+            bundle: LocalBundle::new(),
+        }
+    }
+}
+
+/// The back end over a [`KeyframeMap`] and scratch the caller owns.
+#[derive(Debug)]
+pub struct Backend<'s, const N: usize, const P: usize, const L: usize, const O: usize> {
+    cfg: BackendConfig,
+    map: KeyframeMap<'s>,
+    scratch: &'s mut BackendScratch<N, P, L, O>,
+    /// The tracker frame of the newest keyframe in the map.
+    newest_frame: Option<u32>,
+}
+
+impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend<'s, N, P, L, O> {
+    /// A back end that fills `map` (cleared first).
+    pub fn new(
+        cfg: BackendConfig,
+        mut map: KeyframeMap<'s>,
+        scratch: &'s mut BackendScratch<N, P, L, O>,
+    ) -> Result<Self, Error> {
+        cfg.bundle.validate()?;
+        map.clear();
+        Ok(Self {
+            cfg,
+            map,
+            scratch,
+            newest_frame: None,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &BackendConfig {
+        &self.cfg
+    }
+
+    /// The map.
+    pub fn map(&self) -> &KeyframeMap<'s> {
+        &self.map
+    }
+
+    /// The map, to change (loading a saved map, loop closure).
+    pub fn map_mut(&mut self) -> &mut KeyframeMap<'s> {
+        &mut self.map
+    }
+
+    /// Folds the dynamic-point rejection's scores of the frame `tracker` just processed into
+    /// the observations of the newest keyframe (the points it tracks from), so that the
+    /// credibility weights see them. Cheap: one pass over the tracked points.
+    pub fn frame_done<const K: usize, const C: usize, F: FrameAccess>(
+        &mut self,
+        tracker: &Tracker<'_, N, K, C, F>,
+    ) {
+        let (Some(frame), Some(id)) = (self.newest_frame, self.map.newest_id()) else {
+            return;
+        };
+        if tracker.newest_keyframe().map(|k| k.frame) != Some(frame) {
+            return;
+        }
+        for f in tracker.dynamic_record() {
+            if f.score > U0F8::ZERO {
+                self.map
+                    .raise_dynamic_probability(id, usize::from(f.landmark), f.score);
+            }
+        }
+    }
+
+    /// Takes the keyframe `tracker` made on the frame it just processed: associates its
+    /// points with the map's landmarks, inserts it, runs the local bundle adjustment of its
+    /// window (in [`BackendMode::LocalBundleAdjustment`]) and moves the tracker's keyframes
+    /// of the window to the refined poses and positions. Fails only when the keyframe has
+    /// more points than the map's observation ring.
+    pub fn keyframe_made<const K: usize, const C: usize, F: FrameAccess>(
+        &mut self,
+        tracker: &mut Tracker<'_, N, K, C, F>,
+    ) -> Result<BackendReport, Error> {
+        let mut report = BackendReport::default();
+        let Some(kf) = tracker.newest_keyframe() else {
+            return Ok(report);
+        };
+        let camera = *tracker.camera();
+        let size = (tracker.config().width, tracker.config().height);
+        let scratch = &mut *self.scratch;
+        associate(
+            &mut self.map,
+            kf,
+            &camera,
+            size,
+            &self.cfg.association,
+            &mut scratch.association,
+        );
+        report.points = kf.points.len();
+        let depths = scratch.association.depths();
+        let points = kf
+            .points
+            .iter()
+            .zip(scratch.association.claims())
+            .zip(depths.iter())
+            .map(|((mp, claim), &z)| NewObservation {
+                landmark: (claim != NO_LANDMARK).then_some(claim),
+                world: mp.world,
+                pixel: mp.pixel.to_f32(),
+                depth_m: z,
+                level: mp.level,
+                descriptor: mp.descriptor,
+                dynamic_probability: U0F8::ZERO,
+            });
+        report.insert = self.map.insert_keyframe(
+            kf.frame,
+            kf.world_from_camera,
+            ExactLen(points, report.points),
+        )?;
+        self.newest_frame = Some(kf.frame);
+        if self.cfg.mode == BackendMode::LocalBundleAdjustment {
+            let ba = local_bundle_adjustment(
+                &mut self.map,
+                &camera,
+                &self.cfg.window,
+                &self.cfg.bundle,
+                &mut scratch.bundle,
+                &mut scratch.window,
+            );
+            report.local_ba = Some(ba);
+            report.keyframes_adjusted = self.write_to_tracker(tracker);
+        }
+        Ok(report)
+    }
+
+    /// Moves the tracker's keyframes that the last window optimised to their map poses, and
+    /// their points to their landmarks' positions; returns how many.
+    fn write_to_tracker<const K: usize, const C: usize, F: FrameAccess>(
+        &self,
+        tracker: &mut Tracker<'_, N, K, C, F>,
+    ) -> usize {
+        let mut adjusted = 0;
+        for &(id, optimised) in self.scratch.window.keyframes() {
+            if !optimised {
+                continue;
+            }
+            let Some(k) = self.map.keyframe(id) else {
+                continue;
+            };
+            let (frame, pose): (u32, Pose) = (k.frame, k.world_from_camera);
+            let map = &self.map;
+            let moved = tracker.adjust_keyframe(frame, pose, |i| {
+                let o = map.observation(id, i)?;
+                map.landmark(o.landmark).map(|l| l.world)
+            });
+            adjusted += usize::from(moved);
+        }
+        adjusted
+    }
+}
+
+/// An iterator of a known length (the keyframe's points zipped with their claims and
+/// depths, which have the same length by construction).
+struct ExactLen<I>(I, usize);
+
+impl<I: Iterator> Iterator for ExactLen<I> {
+    type Item = I::Item;
+    fn next(&mut self) -> Option<I::Item> {
+        let item = self.0.next()?;
+        self.1 = self.1.saturating_sub(1);
+        Some(item)
+    }
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        (self.1, Some(self.1))
+    }
+}
+
+impl<I: Iterator> ExactSizeIterator for ExactLen<I> {}
