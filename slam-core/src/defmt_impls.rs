@@ -18,6 +18,7 @@ use crate::map::octree::{Leaves, Octree, SliceSink, UpdateSet};
 use crate::object::corners::CornerScratch;
 use crate::object::tracker::ObjectSlot;
 use crate::object::{ObjectResources, ObjectTracker, TemplateRedetector};
+use crate::optim::bundle::LocalBundle;
 use crate::tracking::correspondence::CorrespondenceSet;
 use crate::tracking::dynamic::{DynamicState, GridCandidates, VotingScratch};
 use crate::tracking::keyframe::{Keyframe, Keyframes};
@@ -159,6 +160,21 @@ impl<const N: usize, const K: usize, const C: usize, S> Format for TrackerResour
             K,
             C,
             core::mem::size_of::<S>()
+        );
+    }
+}
+
+impl<const P: usize, const L: usize, const O: usize> Format for LocalBundle<P, L, O> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "LocalBundle {{ {}/{} poses, {}/{} points, {}/{} observations }}",
+            self.pose_count(),
+            P,
+            self.point_count(),
+            L,
+            self.observation_count(),
+            O
         );
     }
 }
@@ -409,6 +425,13 @@ fn every_public_type_is_format() {
     is_format::<object::pose::PoseTrust>();
     is_format::<object::pose::ObjectPoseConfig>();
     is_format::<object::pose::ObjectPose>();
+    is_format::<optim::bundle::Observation>();
+    is_format::<optim::bundle::CredibilityConfig>();
+    is_format::<optim::bundle::Weights>();
+    is_format::<optim::bundle::BundleConfig>();
+    is_format::<optim::bundle::Termination>();
+    is_format::<optim::bundle::BundleReport>();
+    is_format::<optim::bundle::LocalBundle<2, 2, 2>>();
     is_format::<object::redetect::RedetectConfig>();
     is_format::<object::redetect::TemplateRedetector<2>>();
     is_format::<object::repurify::RepurifyConfig>();

@@ -73,6 +73,8 @@
 //!   place), the board's [`sensor::Clock`], an in-memory source over recorded frames
 //!   ([`sensor::memory`]) and an `embedded-hal` 1.0 driver for the ArduCAM Mini 2MP camera
 //!   ([`sensor::arducam`]). It uses only [`image`].
+//! - [`optim`]: local bundle adjustment over a window of keyframes ([`optim::LocalBundle`]:
+//!   fixed capacity, Schur complement, Huber or credibility weights). It uses only [`geometry`].
 //! - [`config`]: the parameters of the lower layers, each with its default and unit
 //!   ([`TrackerConfig`] gathers the tracker's).
 //!
@@ -102,6 +104,7 @@ pub mod geometry;
 pub mod image;
 pub mod map;
 pub mod object;
+pub mod optim;
 pub mod sensor;
 pub mod tracking;
 
