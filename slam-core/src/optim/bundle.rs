@@ -2,8 +2,9 @@
 //!
 //! [`LocalBundle`] holds up to `P` keyframe poses, `L` map points and `O` observations (a point
 //! seen in a keyframe, with its pixel and, when the depth image has it, its depth) in arrays
-//! inside the struct: nothing is allocated and `solve` uses a few hundred bytes of stack per
-//! pose of capacity (one 6x3 block per pose for the point being marginalised). Some poses are
+//! inside the struct: nothing is allocated, and `solve` needs about 75 bytes of stack per pose
+//! of capacity (one 6x3 block per pose for the point being marginalised) beyond a fixed few
+//! hundred. Some poses are
 //! *fixed*: they are constants of the problem and fix the gauge (with depth the scale is
 //! observed, so one fixed pose fixes it completely).
 //!
@@ -82,12 +83,14 @@
 //!
 //! where `X_j^0` is the point as added ([`LocalBundle::add_point`], its map position), `rho` the
 //! Huber function with [`BundleConfig::huber_delta`], `lambda_c` = [`CredibilityConfig::lambda`]
-//! and `sigma_prior` = [`CredibilityConfig::prior_sigma_m`]. The study's `d` (a distance to the
-//! map normalised by its noise) becomes our normalised reprojection-and-depth residual; its
-//! static-map consistency term becomes the prior tying each point to its map position (there is
-//! no separate map geometry here); its IMU terms have no counterpart. `alpha_k` is recomputed
-//! at every accepted state and frozen while `lambda` is searched, so a step is accepted on `E`
-//! with the weights of the state it starts from. Observations whose `alpha_k` the
+//! and `sigma_prior` = [`CredibilityConfig::prior_sigma_m`]. The port: the study's
+//! credibility `alpha_k = exp(-d_k) (1 - e_k)` and its exclusion rule are kept as they are, with
+//! `d_k` the normalised reprojection-and-depth residual of this camera-only system, and the
+//! static-map consistency term of its Eq. 6 (weight `lambda`) becomes a Huber prior tying each
+//! point to its map position, since the window has no other map geometry. `alpha_k` is
+//! recomputed at every accepted state (never inside the derivative: it is a weight, as in
+//! IRLS) and frozen while the damping is searched, so a step is accepted on `E` with the
+//! weights of the state it starts from. Observations whose `alpha_k` the
 //! `tau_d && tau_e` rule zeroes are counted in
 //! [`BundleReport::observations_excluded_by_credibility`]. Note that `e_k` is small for both
 //! `p = 0` and `p = 1`: the entropy discounts *uncertain* observations; points known to be
