@@ -2,8 +2,9 @@
 //!
 //! [`LocalBundle`] holds up to `P` keyframe poses, `L` map points and `O` observations (a point
 //! seen in a keyframe, with its pixel and, when the depth image has it, its depth) in arrays
-//! inside the struct: nothing is allocated and `solve` uses a few hundred bytes of stack per
-//! pose of capacity (one 6x3 block per pose for the point being marginalised). Some poses are
+//! inside the struct: nothing is allocated, and `solve` needs about 75 bytes of stack per pose
+//! of capacity (one 6x3 block per pose for the point being marginalised) beyond a fixed few
+//! hundred. Some poses are
 //! *fixed*: they are constants of the problem and fix the gauge (with depth the scale is
 //! observed, so one fixed pose fixes it completely).
 //!
@@ -51,8 +52,10 @@
 //! `1e-9`) and the weights are recomputed at the new state. Otherwise the state is restored
 //! exactly and `lambda` rises tenfold; above `1e8` the solve stops
 //! ([`Termination::LambdaLimit`]). It stops as converged when the largest step component is
-//! below [`BundleConfig::step_tolerance`] or the cost falls by less than
-//! [`BundleConfig::cost_tolerance`] of itself. A step that moves a contributing observation's
+//! below [`BundleConfig::step_tolerance`] or when a step changes the cost by less than
+//! [`BundleConfig::cost_tolerance`] of itself (an accepted step lowering it, or a rejected one
+//! raising it, by less: at the optimum `f32` rounding makes exact steps look like either). The
+//! costs are sums of thousands of `f32` terms and use compensated summation. A step that moves a contributing observation's
 //! point behind its camera is rejected like one that raises the cost. All arithmetic is `f32`
 //! (the Cortex-M7 FPU is single precision); the test against a dense `f64` solve of the full
 //! system agrees to `1e-3` relative.
@@ -80,12 +83,14 @@
 //!
 //! where `X_j^0` is the point as added ([`LocalBundle::add_point`], its map position), `rho` the
 //! Huber function with [`BundleConfig::huber_delta`], `lambda_c` = [`CredibilityConfig::lambda`]
-//! and `sigma_prior` = [`CredibilityConfig::prior_sigma_m`]. The study's `d` (a distance to the
-//! map normalised by its noise) becomes our normalised reprojection-and-depth residual; its
-//! static-map consistency term becomes the prior tying each point to its map position (there is
-//! no separate map geometry here); its IMU terms have no counterpart. `alpha_k` is recomputed
-//! at every accepted state and frozen while `lambda` is searched, so a step is accepted on `E`
-//! with the weights of the state it starts from. Observations whose `alpha_k` the
+//! and `sigma_prior` = [`CredibilityConfig::prior_sigma_m`]. The port: the study's
+//! credibility `alpha_k = exp(-d_k) (1 - e_k)` and its exclusion rule are kept as they are, with
+//! `d_k` the normalised reprojection-and-depth residual of this camera-only system, and the
+//! static-map consistency term of its Eq. 6 (weight `lambda`) becomes a Huber prior tying each
+//! point to its map position, since the window has no other map geometry. `alpha_k` is
+//! recomputed at every accepted state (never inside the derivative: it is a weight, as in
+//! IRLS) and frozen while the damping is searched, so a step is accepted on `E` with the
+//! weights of the state it starts from. Observations whose `alpha_k` the
 //! `tau_d && tau_e` rule zeroes are counted in
 //! [`BundleReport::observations_excluded_by_credibility`]. Note that `e_k` is small for both
 //! `p = 0` and `p = 1`: the entropy discounts *uncertain* observations; points known to be
@@ -93,9 +98,10 @@
 //!
 //! ## Size
 //!
-//! `core::mem::size_of::<LocalBundle<10, 1000, 4000>>()` is SIZE_PLACEHOLDER bytes on x86-64
-//! (measured by the test `size_of_local_bundle`): 36 bytes per observation, 44 per point,
-//! 96 per pose and 144 per pose pair. Build large ones in a `static` or a `Box`.
+//! `core::mem::size_of::<LocalBundle<10, 1000, 4000>>()` is 193 824 bytes on x86-64 (the
+//! same on 32-bit targets: nothing in it is pointer-sized but the three lengths), measured by
+//! the test `size_of_local_bundle`: 34 bytes per observation, 40 per point, 340 per pose and 144
+//! per pose pair (`LocalBundle<8, 256, 1600>` is 76 600 bytes). Build large ones in a `static` or a `Box`.
 // `!(x > eps)` is deliberate throughout: unlike `x <= eps` it is also true when `x` is NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 // Index loops over small fixed-size matrices read like the formulas they implement.
@@ -208,7 +214,7 @@ pub struct BundleConfig {
     /// `a + b` positive.
     pub depth_sigma_constant: f32,
     /// Huber threshold on the normalised residual norm of observations with depth. Default
-    /// 2.80 = `sqrt(7.815)`, the 95% quantile of chi-square with 3 degrees of freedom (ORB-SLAM's
+    /// 2.80, about `sqrt(7.815) = 2.796`, the 95% quantile of chi-square with 3 degrees of freedom (ORB-SLAM's
     /// RGB-D value). Also the threshold of the credibility point prior. Positive.
     pub huber_delta: f32,
     /// Huber threshold of observations without depth. Default 2.448 = `sqrt(5.991)`, the 95%
@@ -222,8 +228,10 @@ pub struct BundleConfig {
     /// Converged when the largest step component is below this (metres for translations and
     /// points, radians for rotations). Default `1e-6`. At least 0.
     pub step_tolerance: f32,
-    /// Converged when an accepted step lowers the cost by less than this fraction. Default
-    /// `1e-6`. At least 0.
+    /// Converged when a step changes the cost by less than this fraction of it (an accepted
+    /// step lowering it or a rejected one raising it). Default `1e-5`: above the rounding noise
+    /// of the `f32` cost, about `3e-6` relative on a window of 1000 observations (steps of
+    /// `1e-6` m at the optimum change it that much either way). At least 0.
     pub cost_tolerance: f32,
 }
 
@@ -240,7 +248,7 @@ impl Default for BundleConfig {
             weights: Weights::Huber,
             initial_lambda: 1e-4,
             step_tolerance: 1e-6,
-            cost_tolerance: 1e-6,
+            cost_tolerance: 1e-5,
         }
     }
 }
@@ -420,6 +428,30 @@ struct Linear {
     jp: Matrix3x6,
     /// `dr / dX`.
     jx: Matrix3<f32>,
+}
+
+/// Compensated (Neumaier) summation: the costs sum thousands of terms in `f32`, and the
+/// accept/reject test compares two such sums that differ by little near the optimum.
+#[derive(Clone, Copy, Default)]
+struct Sum {
+    sum: f32,
+    compensation: f32,
+}
+
+impl Sum {
+    fn add(&mut self, x: f32) {
+        let t = self.sum + x;
+        if self.sum.abs() >= x.abs() {
+            self.compensation += (self.sum - t) + x;
+        } else {
+            self.compensation += (x - t) + self.sum;
+        }
+        self.sum = t;
+    }
+
+    fn value(&self) -> f32 {
+        self.sum + self.compensation
+    }
 }
 
 /// Pixel noise at a pyramid level.
@@ -633,7 +665,7 @@ impl<const P: usize, const L: usize, const O: usize> Problem<P, L, O> {
     /// Recomputes every weight at the current state; returns the cost and the counts.
     fn reweigh(&mut self, camera: &PinholeCamera, cfg: &BundleConfig) -> (f32, Counts) {
         let mut counts = Counts::default();
-        let mut cost = 0f32;
+        let mut cost = Sum::default();
         for o in self.observations.iter_mut() {
             o.weight = 0.0;
             let pose = self.poses.get(usize::from(o.obs.pose));
@@ -656,23 +688,23 @@ impl<const P: usize, const L: usize, const O: usize> Problem<P, L, O> {
             };
             let (w, c) = Self::weigh(cfg, &o.obs, &lin.r, &mut counts);
             o.weight = w;
-            cost += c;
+            cost.add(c);
             if w > 0.0 {
                 counts.used += 1;
             }
         }
         for p in self.points.iter() {
             if let Some((c, _)) = Self::prior_term(cfg, p) {
-                cost += c;
+                cost.add(c);
             }
         }
-        (cost, counts)
+        (cost.value(), counts)
     }
 
     /// The cost at the current state with the weights frozen (Huber: the Huber cost itself).
     /// `None` when an observation with a positive weight can no longer be evaluated.
     fn frozen_cost(&self, camera: &PinholeCamera, cfg: &BundleConfig) -> Option<f32> {
-        let mut cost = 0f32;
+        let mut cost = Sum::default();
         for o in self.observations.iter() {
             if !(o.weight > 0.0) {
                 continue;
@@ -688,7 +720,7 @@ impl<const P: usize, const L: usize, const O: usize> Problem<P, L, O> {
                 false,
             )?;
             let d = lin.r.norm();
-            cost += match cfg.weights {
+            cost.add(match cfg.weights {
                 Weights::Huber => {
                     let delta = if o.obs.depth_m.is_some() {
                         cfg.huber_delta
@@ -698,13 +730,14 @@ impl<const P: usize, const L: usize, const O: usize> Problem<P, L, O> {
                     huber(d, delta).0
                 }
                 Weights::Credibility(_) => 0.5 * o.weight * d * d,
-            };
+            });
         }
         for p in self.points.iter() {
             if let Some((c, _)) = Self::prior_term(cfg, p) {
-                cost += c;
+                cost.add(c);
             }
         }
+        let cost = cost.value();
         cost.is_finite().then_some(cost)
     }
 
@@ -1041,6 +1074,8 @@ impl<const P: usize, const L: usize, const O: usize> LocalBundle<P, L, O> {
                     None => None,
                 };
                 let tiny = max_step.is_some_and(|s| s < cfg.step_tolerance);
+                // A rejected step that leaves the cost flat: the optimum to working precision.
+                let flat = new_cost.is_some_and(|c| !(c - cost > cfg.cost_tolerance * cost));
                 match new_cost {
                     Some(c) if c < cost => {
                         let decrease = (cost - c) / cost;
@@ -1056,7 +1091,7 @@ impl<const P: usize, const L: usize, const O: usize> LocalBundle<P, L, O> {
                         if max_step.is_some() {
                             self.restore();
                         }
-                        if tiny {
+                        if tiny || flat {
                             report.termination = Termination::Converged;
                             break;
                         }
@@ -1292,7 +1327,7 @@ mod tests {
                 let level = (rng.next_u32() % 3) as u8;
                 let s_px = level_sigma(&cfg, level).unwrap();
                 let sz = cfg.depth_sigma_quadratic * p.z * p.z + cfg.depth_sigma_constant;
-                let depth = if rng.next_u32() % 4 == 0 {
+                let depth = if rng.next_u32().is_multiple_of(4) {
                     None
                 } else {
                     Some(p.z + noise_depth * sz * gauss(&mut rng))
@@ -1460,8 +1495,10 @@ mod tests {
             (Weights::Huber, 1.0),
             (cred, 1e-2),
         ] {
-            let mut cfg = BundleConfig::default();
-            cfg.weights = weights;
+            let cfg = BundleConfig {
+                weights,
+                ..BundleConfig::default()
+            };
             let mut b = Box::new(LocalBundle::<4, 32, 128>::new());
             load(&mut b, &s, 1, (0.01, 0.01, 0.005), 9);
             b.problem.group();
@@ -1560,31 +1597,6 @@ mod tests {
     }
 
     #[test]
-    fn scratch_trace() {
-        for noise in [0.0f32, 0.3] {
-            let s = scene(21, 6, 200, noise, noise);
-            let mut b = Box::new(LocalBundle::<8, 256, 1600>::new());
-            load(&mut b, &s, 1, (0.02, 1f32.to_radians(), 0.01), 3);
-            for it in 1..=12 {
-                let mut cfg = BundleConfig::default();
-                cfg.iterations = it;
-                load(&mut b, &s, 1, (0.02, 1f32.to_radians(), 0.01), 3);
-                let r = b.solve(&CAMERA, &cfg);
-                let (t, rr) = pose_errors(&b, &s);
-                std::println!(
-                    "noise {noise} it {it}: {:.3} mm {:.4} deg cost {} acc {} lambda {} {:?}",
-                    t * 1e3,
-                    rr.to_degrees(),
-                    r.final_cost,
-                    r.accepted_steps,
-                    r.final_lambda,
-                    r.termination
-                );
-            }
-        }
-    }
-
-    #[test]
     fn synthetic_scene_returns_to_truth() {
         let s = scene(21, 6, 200, 0.3, 0.3);
         std::println!(
@@ -1623,5 +1635,240 @@ mod tests {
         assert!(report.final_cost < 0.1 * report.initial_cost);
         assert!(report.accepted_steps >= 1);
         assert_eq!(report.observations, s.obs.len());
+
+        // Without noise the truth is the optimum: recovered to float precision.
+        let exact = scene(21, 6, 200, 0.0, 0.0);
+        load(&mut b, &exact, 1, (0.02, 1f32.to_radians(), 0.01), 3);
+        let report = b.solve(&CAMERA, &BundleConfig::default());
+        let (t2, r2) = pose_errors(&b, &exact);
+        std::println!(
+            "noise-free: {:.4} mm, {:.5} deg, {report:?}",
+            t2 * 1e3,
+            r2.to_degrees()
+        );
+        assert!(t2 < 1e-4 && r2.to_degrees() < 1e-3, "{t2} m, {r2} rad");
+        assert!(report.converged);
+    }
+
+    #[test]
+    fn outlier_is_downweighted_and_credibility_excludes_it() {
+        let mut s = scene(21, 6, 200, 0.3, 0.3);
+        // Observation 100 is 40 px off.
+        let k = 100;
+        s.obs[k].pixel[0] += 40.0;
+        let mut b = Box::new(LocalBundle::<8, 256, 1600>::new());
+        let perturb = (0.02, 1f32.to_radians(), 0.01);
+
+        // Huber.
+        load(&mut b, &s, 1, perturb, 3);
+        let report = b.solve(&CAMERA, &BundleConfig::default());
+        let (t, r) = pose_errors(&b, &s);
+        let w = b.observation_weight(k).unwrap();
+        std::println!(
+            "huber: outlier weight {w:.3}, {:.2} mm, {:.4} deg, {report:?}",
+            t * 1e3,
+            r.to_degrees()
+        );
+        assert!(w < 0.2, "outlier weight {w}");
+        assert!(report.observations_beyond_huber >= 1);
+        assert!(t < 0.003 && r.to_degrees() < 0.05);
+        let wmin_others = (0..s.obs.len())
+            .filter(|&i| i != k)
+            .map(|i| b.observation_weight(i).unwrap())
+            .fold(1f32, f32::min);
+        assert!(wmin_others > 0.5, "an inlier weighted {wmin_others}");
+
+        // Credibility: the outlier is uncertain (p = 0.5, entropy 1 bit) and far off: excluded.
+        s.obs[k].dynamic_probability = 0.5;
+        let cfg = BundleConfig {
+            weights: Weights::Credibility(CredibilityConfig::default()),
+            iterations: 10,
+            ..BundleConfig::default()
+        };
+        load(&mut b, &s, 1, perturb, 3);
+        let report = b.solve(&CAMERA, &cfg);
+        let (t, r) = pose_errors(&b, &s);
+        std::println!(
+            "credibility: {:.2} mm, {:.4} deg, {report:?}",
+            t * 1e3,
+            r.to_degrees()
+        );
+        assert_eq!(b.observation_weight(k), Some(0.0));
+        assert_eq!(report.observations_excluded_by_credibility, 1);
+        assert_eq!(report.observations, s.obs.len() - 1);
+        assert!(t < 0.005 && r.to_degrees() < 0.1, "{t} m, {r} rad");
+        // An inlier has alpha = exp(-d) with p = 0.
+        let w0 = b.observation_weight(0).unwrap();
+        assert!(w0 > 0.0 && w0 <= 1.0);
+        // The same observation with p = 0 (certainly static) keeps a small positive weight.
+        s.obs[k].dynamic_probability = 0.0;
+        load(&mut b, &s, 1, perturb, 3);
+        let report = b.solve(&CAMERA, &cfg);
+        assert_eq!(report.observations_excluded_by_credibility, 0);
+        let wk = b.observation_weight(k).unwrap();
+        assert!(wk > 0.0 && wk < 1e-10, "{wk}");
+    }
+
+    #[test]
+    fn degenerate_input_does_not_panic_or_change_anything() {
+        let cfg = BundleConfig::default();
+        let mut b = Box::new(LocalBundle::<3, 8, 16>::new());
+        // Empty.
+        let r = b.solve(&CAMERA, &cfg);
+        assert_eq!(r.termination, Termination::NothingToSolve);
+        assert_eq!((r.iterations, r.observations, r.converged), (0, 0, false));
+
+        // Poses and points but no observations: nothing moves, bit for bit.
+        let p0 = Pose::exp(&[0.1, 0.2, 0.3, 0.01, 0.02, 0.03]);
+        let p1 = Pose::exp(&[0.3, 0.2, 0.1, -0.01, 0.02, 0.0]);
+        assert_eq!(b.add_pose(p0, true), Some(0));
+        assert_eq!(b.add_pose(p1, false), Some(1));
+        let x = p0.transform_array([0.2, -0.1, 2.0]);
+        assert_eq!(b.add_point(x), Some(0));
+        let r = b.solve(&CAMERA, &cfg);
+        assert_eq!(r.termination, Termination::NothingToSolve);
+        assert_eq!(
+            (b.pose(0), b.pose(1), b.point(0)),
+            (Some(p0), Some(p1), Some(x))
+        );
+
+        // Rejected input.
+        let good = Observation {
+            pose: 0,
+            point: 0,
+            pixel: [300.0, 200.0],
+            depth_m: Some(2.0),
+            level: 0,
+            dynamic_probability: 0.0,
+        };
+        assert!(!b.add_observation(Observation {
+            pixel: [f32::NAN, 1.0],
+            ..good
+        }));
+        assert!(!b.add_observation(Observation {
+            depth_m: Some(f32::NAN),
+            ..good
+        }));
+        assert!(!b.add_observation(Observation {
+            depth_m: Some(-1.0),
+            ..good
+        }));
+        assert!(!b.add_observation(Observation {
+            dynamic_probability: 1.5,
+            ..good
+        }));
+        assert!(!b.add_observation(Observation { pose: 2, ..good }));
+        assert!(!b.add_observation(Observation { point: 1, ..good }));
+        assert_eq!(b.add_point([f32::INFINITY, 0.0, 0.0]), None);
+        let mut nan_pose = p0;
+        nan_pose.translation.x = f32::NAN;
+        assert_eq!(b.add_pose(nan_pose, false), None);
+        assert_eq!(b.observation_count(), 0);
+
+        // Every pose fixed, exact observations: the poses stay bit for bit, the point stays.
+        let mut b = Box::new(LocalBundle::<3, 8, 16>::new());
+        b.add_pose(p0, true);
+        b.add_pose(p1, true);
+        b.add_point(x);
+        for (i, p) in [p0, p1].iter().enumerate() {
+            let pc = p.inverse().transform_array(x);
+            assert!(b.add_observation(Observation {
+                pose: i as u16,
+                pixel: CAMERA.project(pc).unwrap(),
+                depth_m: Some(pc[2]),
+                ..good
+            }));
+        }
+        let r = b.solve(&CAMERA, &cfg);
+        assert!(r.converged, "{r:?}");
+        assert_eq!((b.pose(0), b.pose(1)), (Some(p0), Some(p1)));
+        let moved = (Vector3::from(b.point(0).unwrap()) - Vector3::from(x)).norm();
+        assert!(moved < 1e-5, "{moved}");
+
+        // A point behind the camera is skipped, the others still solve.
+        let behind = p0.transform_array([0.0, 0.0, -2.0]);
+        let j = b.add_point(behind).unwrap();
+        assert!(b.add_observation(Observation {
+            point: j as u16,
+            ..good
+        }));
+        let r = b.solve(&CAMERA, &cfg);
+        assert_eq!(r.observations_skipped, 1);
+        assert_eq!(r.observations, 2);
+        assert_eq!(b.observation_weight(2), Some(0.0));
+        assert_eq!(b.point(j), Some(behind));
+        // Only a point behind: nothing to solve.
+        let mut c = Box::new(LocalBundle::<3, 8, 16>::new());
+        c.add_pose(p0, false);
+        c.add_point(behind);
+        assert!(c.add_observation(good));
+        let r = c.solve(&CAMERA, &cfg);
+        assert_eq!(r.termination, Termination::NothingToSolve);
+        assert_eq!(c.pose(0), Some(p0));
+
+        // Invalid camera or configuration: refused, nothing changes.
+        let r = b.solve(&PinholeCamera::new(0.0, 1.0, 0.0, 0.0), &cfg);
+        assert_eq!(r.termination, Termination::InvalidInput);
+        let mut bad = cfg;
+        bad.pixel_sigma_px = f32::NAN;
+        assert_eq!(
+            b.solve(&CAMERA, &bad).termination,
+            Termination::InvalidInput
+        );
+        assert!(bad.validate().is_err() && cfg.validate().is_ok());
+
+        // Full: capacity refusals.
+        let mut d = LocalBundle::<1, 1, 1>::new();
+        assert_eq!(d.add_pose(p0, false), Some(0));
+        assert_eq!(d.add_pose(p0, false), None);
+        assert_eq!(d.add_point(x), Some(0));
+        assert_eq!(d.add_point(x), None);
+        assert!(d.add_observation(good));
+        assert!(!d.add_observation(good));
+        // A free pose seeing one point with a huge level: sigma overflows, skipped.
+        let mut e = LocalBundle::<1, 1, 1>::new();
+        e.add_pose(p0, false);
+        e.add_point(x);
+        assert!(e.add_observation(Observation { level: 255, ..good }));
+        let r = e.solve(&CAMERA, &cfg);
+        assert_eq!(
+            (r.termination, r.observations_skipped),
+            (Termination::NothingToSolve, 1)
+        );
+        d.clear();
+        assert_eq!(
+            (d.pose_count(), d.point_count(), d.observation_count()),
+            (0, 0, 0)
+        );
+    }
+
+    #[test]
+    fn entropy_and_weights() {
+        assert_eq!(binary_entropy_bits(0.0), 0.0);
+        assert_eq!(binary_entropy_bits(1.0), 0.0);
+        assert!((binary_entropy_bits(0.5) - 1.0).abs() < 1e-6);
+        // tau_e = 0.21 bits is reached near p = 0.033.
+        assert!(binary_entropy_bits(0.03) < 0.21 && binary_entropy_bits(0.04) > 0.21);
+        assert_eq!(huber(1.0, 2.0), (0.5, 1.0));
+        let (c, w) = huber(4.0, 2.0);
+        assert_eq!((c, w), (6.0, 0.5));
+        let d = BundleConfig::default();
+        assert!((d.huber_delta - 7.815f32.sqrt()).abs() < 1e-2);
+        assert!((d.huber_delta_pixel - 5.991f32.sqrt()).abs() < 1e-3);
+        assert!((level_sigma(&d, 2).unwrap() - 1.0 / 0.36).abs() < 1e-5);
+    }
+
+    #[test]
+    fn size_of_local_bundle() {
+        let big = core::mem::size_of::<LocalBundle<10, 1000, 4000>>();
+        std::println!(
+            "size_of LocalBundle<10, 1000, 4000> = {big} bytes; Observation {}, slots: pose {}, point {}, observation {}; LocalBundle<8, 256, 1600> = {}",
+            core::mem::size_of::<Observation>(),
+            core::mem::size_of::<PoseSlot>(),
+            core::mem::size_of::<PointSlot>(),
+            core::mem::size_of::<ObservationSlot>() + 2,
+            core::mem::size_of::<LocalBundle<8, 256, 1600>>()
+        );
+        assert!(big < 400_000);
     }
 }
