@@ -102,6 +102,7 @@ pub mod geometry;
 pub mod image;
 pub mod map;
 pub mod object;
+pub mod optim;
 pub mod sensor;
 pub mod tracking;
 

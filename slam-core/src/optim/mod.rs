@@ -1,0 +1,2 @@
+//! Optimisation over many poses: the pose graph of loop closure ([`pose_graph`]).
+pub mod pose_graph;
