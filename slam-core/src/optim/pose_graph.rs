@@ -121,7 +121,7 @@ impl Edge {
 #[non_exhaustive]
 pub struct PoseGraphConfig {
     /// Largest number of Levenberg-Marquardt iterations (accepted or rejected steps). Default
-    /// 20: a drifted loop of 60 poses converges in under ten.
+    /// 20: the drifted 60-pose loop of the tests converges in 12 (11 accepted steps).
     pub iterations: u32,
     /// Largest number of conjugate-gradient iterations per linear solve. Default 50. A chain
     /// of `n` poses has a condition number growing like `n^2`, so long chains are solved
@@ -983,7 +983,7 @@ mod tests {
         let r = g.edge_residual(loop_edge).unwrap();
         let loop_after = r.iter().fold(0f32, |a, v| a.max(v.abs()));
         println!(
-            "60-pose loop: max position error {before:.4} m -> {after:.5} m; loop residual {:.4} -> {loop_after:.2e}; {report:?}",
+            "60-pose loop: max position error {before:.4} m -> {after:.2e} m; loop residual {:.4} -> {loop_after:.2e}; {report:?}",
             loop_before.iter().fold(0f32, |a, v| a.max(v.abs()))
         );
         assert!(before > 0.3, "the drift is large ({before})");
@@ -1106,6 +1106,51 @@ mod tests {
         assert_eq!(k.vertex(2), Some(z.renormalised()));
         g.clear();
         assert!(g.is_empty() && g.edge_count() == 0);
+    }
+
+    #[test]
+    fn large_drifted_loop_with_chords() {
+        // 256 poses on the circle, exact odometry and exact chords every 16 poses across the
+        // circle, starting from drifted odometry: the full capacity of `PoseGraph<256, 1024>`.
+        const N: usize = 256;
+        let truth: Vec<Pose> = (0..N).map(|k| circle_pose(k, N)).collect();
+        let mut g = boxed::<256, 1024>();
+        let mut rng = XorShift32::new(3);
+        let mut drifted = truth[0];
+        for k in 0..N {
+            g.add_vertex(drifted, k == 0).unwrap();
+            let odo = truth[k].inverse().compose(&truth[(k + 1) % N]);
+            let mut noise = random_tangent(&mut rng, 0.002, 0.001);
+            noise[5] += 0.002;
+            drifted = drifted.compose(&odo).compose(&Pose::exp(&noise));
+        }
+        for k in 0..N {
+            let j = (k + 1) % N;
+            let odo = truth[k].inverse().compose(&truth[j]);
+            assert!(g.add_edge(Edge::new(k as u16, j as u16, odo, 100.0, 1000.0)));
+            if k % 16 == 0 {
+                let j = (k + N / 2) % N;
+                let z = truth[k].inverse().compose(&truth[j]);
+                assert!(g.add_edge(Edge::new(k as u16, j as u16, z, 100.0, 1000.0)));
+            }
+        }
+        let err = |g: &PoseGraph<256, 1024>| {
+            (0..N)
+                .map(|i| (g.vertex(i).unwrap().translation - truth[i].translation).norm())
+                .fold(0f32, f32::max)
+        };
+        let before = err(&g);
+        let start = std::time::Instant::now();
+        let report = g.optimise(&PoseGraphConfig::default());
+        let took = start.elapsed();
+        let after = err(&g);
+        println!(
+            "256-pose loop, {} edges: max position error {before:.4} m -> {after:.2e} m in {took:?}; {report:?}",
+            g.edge_count()
+        );
+        assert!(before > 0.3, "{before}");
+        assert!(after < 0.05 * before, "{after} vs {before}");
+        assert!(g.vertices().iter().all(|p| p.is_finite()));
     }
 
     #[test]
