@@ -97,6 +97,15 @@ pub enum MapFileError {
         /// What is wrong with it.
         what: &'static str,
     },
+    /// The file holds more of something than the storage it is loaded into has room for.
+    TooBigForMap {
+        /// What does not fit (e.g. `"keyframes"`).
+        what: &'static str,
+        /// How many the file holds.
+        needed: usize,
+        /// How many the storage holds.
+        capacity: usize,
+    },
 }
 
 /// Prints a tag as its characters, with `\xNN` for bytes that are not printable ASCII.
@@ -183,6 +192,14 @@ impl fmt::Display for MapFileError {
             MapFileError::BadRecord { tag, record, what } => {
                 write!(f, "section \"{}\", record {record}: {what}", Tag(tag))
             }
+            MapFileError::TooBigForMap {
+                what,
+                needed,
+                capacity,
+            } => write!(
+                f,
+                "the map file holds {needed} {what}, the map has room for {capacity}"
+            ),
         }
     }
 }
@@ -223,6 +240,15 @@ mod tests {
         assert_eq!(
             MapFileError::MissingSection([b'A', 0, 0xff, b' ']).to_string(),
             "the map file has no section \"A\\x00\\xff \""
+        );
+        assert_eq!(
+            MapFileError::TooBigForMap {
+                what: "keyframes",
+                needed: 6,
+                capacity: 4
+            }
+            .to_string(),
+            "the map file holds 6 keyframes, the map has room for 4"
         );
         let dyn_err: &dyn core::error::Error = &e;
         assert!(dyn_err.source().is_none());

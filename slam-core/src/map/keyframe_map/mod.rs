@@ -17,7 +17,10 @@
 //! `KF^2` counters.
 //!
 //! - [`records`]: [`KeyframeRecord`], [`Landmark`], [`MapObservation`].
+//! - [`persist`]: saving a map into a [`crate::map::file`] container and loading it back
+//!   ([`persist::save`], [`persist::load`]).
 
+pub mod persist;
 pub mod records;
 
 use fixed::types::U0F8;
@@ -625,6 +628,41 @@ impl<'s> KeyframeMap<'s> {
             }
             _ => false,
         }
+    }
+
+    /// The id the next keyframe gets (for the saver).
+    pub(crate) fn next_id(&self) -> u32 {
+        self.next_id
+    }
+
+    /// The storage, to overwrite (for the loader, which then calls
+    /// [`KeyframeMap::set_loaded`]).
+    pub(crate) fn storage_mut(
+        &mut self,
+    ) -> (
+        &mut [KeyframeRecord],
+        &mut [Landmark],
+        &mut [MapObservation],
+    ) {
+        (self.keyframes, self.landmarks, self.observations)
+    }
+
+    /// Sets the counters after the loader wrote, into cleared storage, the keyframes
+    /// `next_id - keyframes .. next_id` (each in its ring slot), `observations` observations
+    /// from absolute index 0 and `landmarks` landmarks in slots `0..landmarks`.
+    pub(crate) fn set_loaded(
+        &mut self,
+        next_id: u32,
+        keyframes: u32,
+        observations: u64,
+        landmarks: usize,
+    ) {
+        self.oldest = next_id.wrapping_sub(keyframes);
+        self.next_id = next_id;
+        self.obs_tail = 0;
+        self.obs_head = observations;
+        self.alive = landmarks;
+        self.free_cursor = landmarks % self.landmarks.len().max(1);
     }
 
     /// The keyframes that share landmarks with keyframe `id`, with how many, most shared
