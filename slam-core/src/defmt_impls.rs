@@ -465,6 +465,7 @@ fn every_public_type_is_format() {
     is_format::<map::keyframe_map::MapStats>();
     is_format::<map::keyframe_map::InsertReport>();
     is_format::<map::keyframe_map::KeyframeMap<'static>>();
+    is_format::<map::keyframe_map::persist::LoadReport>();
     is_format::<backend::AssociationConfig>();
     is_format::<backend::AssociationScratch<4>>();
     is_format::<backend::WindowConfig>();

@@ -255,10 +255,7 @@ fn is_saved(map: &KeyframeMap<'_>, slot: u32) -> bool {
 }
 
 /// The saved landmarks of keyframe `id`'s observations, by slot.
-fn saved_landmarks_of<'m>(
-    map: &'m KeyframeMap<'_>,
-    id: u32,
-) -> impl Iterator<Item = u32> + 'm {
+fn saved_landmarks_of<'m>(map: &'m KeyframeMap<'_>, id: u32) -> impl Iterator<Item = u32> + 'm {
     map.observations_of(id)
         .map(|o| o.landmark)
         .filter(move |&l| is_saved(map, l))
@@ -429,7 +426,7 @@ pub fn save(map: &KeyframeMap<'_>, buf: &mut [u8]) -> Result<usize, MapFileError
         w.put_u32(lm.reference_keyframe)?;
         w.put_u32(lm.last_keyframe)?;
         w.put_u8(lm.dynamic_probability.to_bits())?;
-        let (weights, len, next) = lm.credibility.to_raw();
+        let (weights, len, next) = lm.credibility.raw();
         w.put_bytes(&weights)?;
         w.put_u8(len)?;
         w.put_u8(next)?;
@@ -929,7 +926,6 @@ pub fn load(map: &mut KeyframeMap<'_>, bytes: &[u8]) -> Result<LoadReport, MapFi
     })
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::super::NewObservation;
@@ -960,7 +956,11 @@ mod tests {
             landmark,
             world: [x * 0.01, -0.5 + i as f32 * 0.1, 2.0 + k as f32 * 0.25],
             pixel: [10.0 + x, 20.5 + i as f32],
-            depth_m: if i % 4 == 3 { 0.0 } else { 1.0 + i as f32 * 0.125 },
+            depth_m: if i % 4 == 3 {
+                0.0
+            } else {
+                1.0 + i as f32 * 0.125
+            },
             level: (i % 4) as u8,
             descriptor: Descriptor([(k * 1000 + i) as u32; 8]),
             dynamic_probability: U0F8::from_bits((i * 23 % 256) as u8),
@@ -1050,10 +1050,7 @@ mod tests {
         let mut s = storage(6, 64, 200);
         let mut map = sample(&mut s);
         let file = save_vec(&map);
-        let shared: usize = map
-            .landmarks()
-            .filter(|(_, l)| l.observations > 1)
-            .count();
+        let shared: usize = map.landmarks().filter(|(_, l)| l.observations > 1).count();
         assert!(shared > 10, "{shared} shared landmarks");
         std::println!("saved map: {} bytes", file.len());
 
@@ -1227,7 +1224,11 @@ mod tests {
         let nan = f32::NAN.to_bits().to_le_bytes();
         let covi = section_start(&file, COVI);
         let count = u16::from_le_bytes(file[covi + 8..covi + 10].try_into().unwrap());
-        let cases: Vec<(&str, Vec<u8>, Box<dyn Fn(&MapFileError) -> bool>)> = vec![
+        let obsv = section_start(&file, OBSV);
+        let first_lm = u32::from_le_bytes(file[obsv..obsv + 4].try_into().unwrap());
+        assert!(first_lm < landmarks);
+        type Expect = Box<dyn Fn(&MapFileError) -> bool>;
+        let cases: Vec<(&str, Vec<u8>, Expect)> = vec![
             (
                 "landmark index out of range",
                 edited(&file, OBSV, 2 * OBSV_BYTES, &landmarks.to_le_bytes()),
@@ -1265,7 +1266,7 @@ mod tests {
             ),
             (
                 "observation moved to another landmark",
-                edited(&file, OBSV, 0, &0u32.to_le_bytes()),
+                edited(&file, OBSV, 0, &((first_lm + 1) % landmarks).to_le_bytes()),
                 Box::new(|e: &MapFileError| matches!(e, MapFileError::BadRecord { .. })),
             ),
         ];

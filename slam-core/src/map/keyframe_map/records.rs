@@ -87,16 +87,18 @@ impl CredibilityHistory {
 
     /// The raw state, to save: the weights' bits (slot order), the records held and the slot
     /// of the next record.
-    pub(crate) fn to_raw(&self) -> ([u8; CREDIBILITY_RECORDS], u8, u8) {
+    pub(crate) fn raw(&self) -> ([u8; CREDIBILITY_RECORDS], u8, u8) {
         (self.weights.map(|w| w.to_bits()), self.len, self.next)
     }
 
-    /// The history of a raw state [`CredibilityHistory::to_raw`] gave; `None` unless `len` is
+    /// The history of a raw state [`CredibilityHistory::raw`] gave; `None` unless `len` is
     /// at most [`CREDIBILITY_RECORDS`], `next` is a slot, and `next == len` while not full
     /// (the only states [`CredibilityHistory::record`] reaches).
     pub(crate) fn from_raw(weights: [u8; CREDIBILITY_RECORDS], len: u8, next: u8) -> Option<Self> {
         let (l, n) = (usize::from(len), usize::from(next));
-        let valid = l <= CREDIBILITY_RECORDS && n < CREDIBILITY_RECORDS && (l == CREDIBILITY_RECORDS || n == l);
+        let valid = l <= CREDIBILITY_RECORDS
+            && n < CREDIBILITY_RECORDS
+            && (l == CREDIBILITY_RECORDS || n == l);
         valid.then(|| Self {
             weights: weights.map(U0F8::from_bits),
             len,
