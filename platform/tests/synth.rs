@@ -508,7 +508,7 @@ fn aspect_mismatch_warns_and_textures_paste_images() {
 #[test]
 fn presets_print_and_list() {
     let o = ok(&slam(&["synth", "--list-presets"]));
-    for p in ["room-static", "room-dynamic", "corridor-fast"] {
+    for p in ["room-static", "room-dynamic", "corridor-fast", "room-loop"] {
         assert!(o.contains(p), "{o}");
         let text = ok(&slam(&["synth", "--preset", p, "--print-scene"]));
         assert!(

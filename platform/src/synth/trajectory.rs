@@ -1,5 +1,6 @@
 //! Camera motion: smooth hand-held sway (sums of sinusoids on all six axes, phases drawn from the
-//! seed), a fast-rotation variant and a TUM-VI-room-like loop. Poses are camera-to-world, with
+//! seed), a fast-rotation variant and a TUM-VI-room-like loop, optionally closed (the same
+//! every lap). Poses are camera-to-world, with
 //! the camera looking along its z axis, x to the right and y down, in a world whose z points up.
 
 use std::f64::consts::TAU;
@@ -40,6 +41,9 @@ pub struct Motion {
     pub look_offset: f64,
     /// Phases of the harmonics: 6 axes x 3 harmonics, radians.
     pub phases: [[f64; 3]; 6],
+    /// A closed loop: every harmonic's frequency is rounded to a whole number (at least 1) of
+    /// cycles per `loop_period`, so that the pose repeats exactly every lap.
+    pub closed: bool,
 }
 
 impl Motion {
@@ -76,6 +80,17 @@ impl Motion {
             loop_period: spec.loop_period_s.unwrap_or(20.0) as f64,
             look_offset: (spec.look_offset_deg.unwrap_or(-50.0) as f64).to_radians(),
             phases,
+            closed: spec.kind == TrajectoryKind::Loop && spec.closed.unwrap_or(false),
+        }
+    }
+
+    /// Frequency of harmonic multiplier `m` of base frequency `f`, Hz: `f * m`, or for a
+    /// closed loop the nearest whole number of cycles per lap (at least one).
+    fn harmonic_frequency(&self, f: f64, m: f64) -> f64 {
+        if self.closed {
+            (f * m * self.loop_period).round().max(1.0) / self.loop_period
+        } else {
+            f * m
         }
     }
 
@@ -84,7 +99,7 @@ impl Motion {
         HARMONICS
             .iter()
             .zip(&self.phases[k])
-            .map(|(&(m, w), &phi)| w * (TAU * f * m * t + phi).sin())
+            .map(|(&(m, w), &phi)| w * (TAU * self.harmonic_frequency(f, m) * t + phi).sin())
             .sum()
     }
 
@@ -159,5 +174,81 @@ mod tests {
         let d =
             (a.pose(1.0).translation.vector - a.pose(1.0 + 1.0 / 30.0).translation.vector).norm();
         assert!(d < 0.05, "{d}");
+    }
+}
+
+#[cfg(test)]
+mod room_loop_tests {
+    use super::*;
+    use crate::synth::scene::{Scene, PRESETS};
+
+    /// The motion of a preset (seed 1) and its frame rate.
+    fn preset_motion(name: &str) -> (Motion, f64) {
+        let scene = Scene::preset(name).unwrap();
+        let room = scene.file.room.get_ref().size;
+        let m = Motion::new(&scene.trajectory(), room, 1);
+        (m, scene.file.camera.rate_hz)
+    }
+
+    /// Largest translation (metres) and rotation (radians) between consecutive frames over
+    /// `frames` frames.
+    fn max_steps(m: &Motion, rate: f64, frames: usize) -> (f64, f64) {
+        let (mut dp, mut dr) = (0.0f64, 0.0f64);
+        for i in 1..frames {
+            let (a, b) = (m.pose((i - 1) as f64 / rate), m.pose(i as f64 / rate));
+            dp = dp.max((b.translation.vector - a.translation.vector).norm());
+            dr = dr.max(a.rotation.angle_to(&b.rotation));
+        }
+        (dp, dr)
+    }
+
+    #[test]
+    fn room_loop_closes_and_is_gentle() {
+        let (m, rate) = preset_motion("room-loop");
+        let period = m.loop_period;
+        assert!((52.0..=60.0).contains(&period), "lap {period} s");
+        let scene = Scene::preset("room-loop").unwrap();
+        let frames = scene.file.frames.unwrap();
+        assert!(frames >= 1800 && frames as f64 >= period * rate, "{frames}");
+        for seed in [1, 2, 7] {
+            let m = Motion::new(&scene.trajectory(), scene.file.room.get_ref().size, seed);
+            for lap in [1.0, 2.0] {
+                let (a, b) = (m.pose(0.0), m.pose(lap * period));
+                let dp = (a.translation.vector - b.translation.vector).norm();
+                let dr = a.rotation.angle_to(&b.rotation);
+                assert!(
+                    dp < 1e-3 && dr < 0.01,
+                    "seed {seed} lap {lap}: {dp} m {dr} rad"
+                );
+            }
+        }
+        let n = (period * rate).round() as usize;
+        let length: f64 = (1..=n)
+            .map(|i| {
+                let t = |k: usize| m.pose(k as f64 * period / n as f64).translation.vector;
+                (t(i) - t(i - 1)).norm()
+            })
+            .sum();
+        assert!((10.0..=12.0).contains(&length), "path {length} m");
+        // Per frame: 7.1 mm and 0.33 degrees. room-dynamic (the other loop) and corridor-fast
+        // move and turn faster; room-static moves slower (5.3 mm) and room-walking turns slower
+        // (0.21 degrees), which a 10 m lap in 56 s cannot (6 mm and 0.21 degrees on average).
+        let (dp, dr) = max_steps(&m, rate, frames);
+        assert!(dp < 0.008 && dr < 0.4f64.to_radians(), "{dp} m {dr} rad");
+        for (name, _, _) in PRESETS.iter().filter(|(n, _, _)| *n != "room-loop") {
+            let (other, other_rate) = preset_motion(name);
+            let (odp, odr) = max_steps(&other, other_rate, 300);
+            eprintln!("{name}: {odp:.4} m {:.3} deg per frame", odr.to_degrees());
+            if ["room-dynamic", "corridor-fast"].contains(name) {
+                assert!(
+                    dp < odp && dr < odr,
+                    "{name}: {odp} m {odr} rad, room-loop {dp} m {dr} rad"
+                );
+            }
+        }
+        eprintln!(
+            "room-loop: lap {period} s, {n} frames, path {length:.3} m, {dp:.4} m {:.3} deg per frame",
+            dr.to_degrees()
+        );
     }
 }

@@ -12,19 +12,24 @@ use platform::synth::{write_sequence, SynthOptions, Synthesizer};
 
 use crate::stderr::{print_warnings, progress_bar};
 
+/// Frames rendered when neither `--frames` nor the scene's `frames` says.
+const DEFAULT_FRAMES: usize = 300;
+
 /// Arguments of `slam synth`.
 #[derive(Debug, Clone, Args)]
 pub struct SynthArgs {
-    /// Built-in scene: room-static, room-dynamic, corridor-fast, or block (object tracking:
-    /// an OTB folder with the block's box, 6-DoF pose and vertices per frame).
+    /// Built-in scene: room-static, room-dynamic, corridor-fast, room-walking, room-loop (a
+    /// closed loop, for loop closure), or block (object tracking: an OTB folder with the
+    /// block's box, 6-DoF pose and vertices per frame).
     #[arg(long, value_name = "NAME", conflicts_with = "scene")]
     pub preset: Option<String>,
     /// Scene file (TOML), e.g. an edited copy of a preset (see --print-scene).
     #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
-    /// Number of frames (at the scene's rate, 30 Hz in the presets).
-    #[arg(long, default_value_t = 300)]
-    pub frames: usize,
+    /// Number of frames (at the scene's rate, 30 Hz in the presets); default: the scene's
+    /// `frames` (1800 for room-loop), else 300.
+    #[arg(long)]
+    pub frames: Option<usize>,
     /// Output folder (TUM RGB-D layout; created when missing; must be empty unless --force).
     #[arg(long, value_name = "DIR", required_unless_present_any = ["print_scene", "list_presets"])]
     pub out: Option<PathBuf>,
@@ -119,16 +124,20 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         args.seed,
         args.textures.as_deref(),
     )?;
+    let frames = args
+        .frames
+        .or(synth.scene.file.frames)
+        .unwrap_or(DEFAULT_FRAMES);
     let options = SynthOptions {
-        frames: args.frames,
+        frames,
         out: out.clone(),
         threads: args.threads.max(1),
         preview: args.preview.clone(),
         force: args.force,
     };
     print_warnings(&synth.warnings, 10);
-    print_warnings(&synth.trajectory_warnings(args.frames), 10);
-    let bar = progress_bar(args.frames as u64);
+    print_warnings(&synth.trajectory_warnings(frames), 10);
+    let bar = progress_bar(frames as u64);
     bar.set_style(
         ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames, {per_sec}, {eta} left")
             .unwrap_or_else(|_| ProgressStyle::default_bar())
@@ -177,12 +186,13 @@ fn block(args: &SynthArgs) -> Result<()> {
         ));
     }
     let t = std::time::Instant::now();
-    platform::synth::block::write_block_sequence(&out, args.frames, args.seed)?;
+    let frames = args.frames.unwrap_or(DEFAULT_FRAMES);
+    platform::synth::block::write_block_sequence(&out, frames, args.seed)?;
     let mut stdout = std::io::stdout().lock();
     let _ = writeln!(
         stdout,
         "wrote {} frames 640x480 of the block preset to {} in {:.2} s",
-        args.frames,
+        frames,
         out.display(),
         t.elapsed().as_secs_f64()
     );

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use crate::error::{Error, Result, Warning};
 use crate::synth::scene::materials::{builtin_materials, MaterialKind, MaterialSpec};
 use crate::synth::scene::presets::{preset_names, preset_text};
-use crate::synth::scene::schema::{SceneFile, TrajectorySpec};
+use crate::synth::scene::schema::{SceneFile, TrajectoryKind, TrajectorySpec};
 
 /// A parsed and checked scene, with the file it came from (for messages and relative paths).
 #[derive(Debug, Clone)]
@@ -284,6 +284,12 @@ impl Scene {
                  exposure_variation in 0..1 and exposure_period_s > 0",
             ));
         }
+        if self.file.frames == Some(0) {
+            return Err(Error::invalid(
+                &self.source,
+                "frames (the default number of frames) >= 1",
+            ));
+        }
         let Some(spanned) = &self.file.trajectory else {
             return Ok(());
         };
@@ -310,6 +316,9 @@ impl Scene {
             .all(|x| x.is_finite());
         if !all_finite || t.loop_period_s.is_some_and(|p| p <= 0.0 || p.is_nan()) {
             return self.err(ts, "a trajectory with finite values and loop_period_s > 0");
+        }
+        if t.closed == Some(true) && t.kind != TrajectoryKind::Loop {
+            return self.err(ts, "closed = true only with kind = \"loop\"");
         }
         Ok(())
     }

@@ -1,9 +1,9 @@
 //! Scene files: a small TOML description of a room, its furniture, posters, moving objects, the
 //! camera (film and lens), the depth sensor and the camera's motion.
 //!
-//! The presets (`room-static`, `room-dynamic`, `corridor-fast`) are such files, built into the
-//! binary; `slam synth --preset NAME --print-scene > my.toml` writes one out for editing and
-//! `slam synth --scene my.toml` reads it back. Every section and field is optional except
+//! The presets (`room-static`, `room-dynamic`, `corridor-fast`, `room-walking`, `room-loop`) are
+//! such files, built into the binary; `slam synth --preset NAME --print-scene > my.toml` writes
+//! one out for editing and `slam synth --scene my.toml` reads it back. Every section and field is optional except
 //! `[room]`; unknown fields are errors, so that a typo does not go unnoticed.
 //!
 //! Coordinates are metres in a world frame whose z axis points up; the room is the box

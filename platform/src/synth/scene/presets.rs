@@ -1,7 +1,7 @@
 //! The built-in scene files (`slam synth --preset NAME`), compiled into the binary.
 
 /// The built-in presets: name, one-line description, TOML text.
-pub const PRESETS: [(&str, &str, &str); 4] = [
+pub const PRESETS: [(&str, &str, &str); 5] = [
     (
         "room-static",
         "furnished 6 x 5 m room, smooth hand-held motion, nothing moves",
@@ -21,6 +21,11 @@ pub const PRESETS: [(&str, &str, &str); 4] = [
         "room-walking",
         "the furnished room with a person walking across the view 1 m from a slow hand-held camera",
         include_str!("../../../presets/room-walking.toml"),
+    ),
+    (
+        "room-loop",
+        "the static room walked once around a closed 10 m loop in 56 s, looking at the walls (1800 frames)",
+        include_str!("../../../presets/room-loop.toml"),
     ),
 ];
 

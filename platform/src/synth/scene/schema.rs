@@ -50,6 +50,9 @@ pub struct SceneFile {
     /// The camera's motion (hand-held around the room's centre when left out).
     #[serde(default)]
     pub trajectory: Option<Spanned<TrajectorySpec>>,
+    /// Number of frames `slam synth` renders when `--frames` is not given (300 when left out).
+    #[serde(default)]
+    pub frames: Option<usize>,
 }
 
 /// Film, lens and image size: `fx = width * focal_mm / film_mm[0]`, `fy = height * focal_mm /
@@ -401,6 +404,11 @@ pub struct TrajectorySpec {
     /// for the anticlockwise loop), degrees.
     #[serde(default)]
     pub look_offset_deg: Option<f32>,
+    /// Loop: a closed loop, the same every lap: the sway frequencies are rounded to whole
+    /// numbers of cycles per lap, so that the camera returns exactly to its start pose after
+    /// each `loop_period_s` (default false).
+    #[serde(default)]
+    pub closed: Option<bool>,
 }
 
 fn default_kind() -> TrajectoryKind {
@@ -421,6 +429,7 @@ impl Default for TrajectorySpec {
             loop_radius_m: None,
             loop_period_s: None,
             look_offset_deg: None,
+            closed: None,
         }
     }
 }
