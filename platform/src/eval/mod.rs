@@ -5,12 +5,14 @@
 //! increments between consecutive poses with jumps, time gaps and the AirSim study's pose jumps
 //! flagged ([`increments()`]). Apart from the trajectories, [`latency`] reads the per-frame
 //! times of `slam run` (`stats.csv`): the AGH study's frame latency FPL (Eq. 12) and the share
-//! of each tracker stage.
+//! of each tracker stage; [`loops`] judges detected loop closures (`slam eval --loops`):
+//! precision, and recall over the keyframes whose ground truth revisits an earlier place.
 
 pub mod align;
 pub mod ate;
 pub mod increments;
 pub mod latency;
+pub mod loops;
 pub mod report;
 pub mod rpd;
 pub mod rpd_consecutive;
@@ -24,6 +26,7 @@ pub use increments::{
     DEFAULT_POSE_JUMP_THRESHOLD,
 };
 pub use latency::{read_latency, Latency, StageTime};
+pub use loops::{loop_closures, LoopClosure, LoopDetection, LoopOptions, LoopResult, Loops};
 pub use report::{evaluate, EvalOptions, EvalReport};
 pub use rpd::{default_distances, rpd, RpdOptions, RpdPair, RpdResult, RpdSegment};
 pub use rpd_consecutive::{

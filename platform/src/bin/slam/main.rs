@@ -13,10 +13,13 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand, ValueEnum};
 
 use platform::dataset::info::DatasetInfo;
+use platform::eval::loops::{
+    MATCH_ANGLE_DEG, MATCH_DISTANCE, REVISIT_ANGLE_DEG, REVISIT_DISTANCE, REVISIT_MIN_GAP_S,
+};
 use platform::eval::{
-    evaluate, read_latency, AteOptions, DeltaUnit, EvalOptions, IncrementOptions,
-    RpdConsecutiveOptions, RpdOptions, RpeConvention, RpeOptions, DEFAULT_MIN_DISTANCE,
-    DEFAULT_POSE_JUMP_THRESHOLD,
+    evaluate, loop_closures, read_latency, AteOptions, DeltaUnit, EvalOptions, IncrementOptions,
+    LoopOptions, LoopResult, Loops, RpdConsecutiveOptions, RpdOptions, RpeConvention, RpeOptions,
+    DEFAULT_MIN_DISTANCE, DEFAULT_POSE_JUMP_THRESHOLD,
 };
 use platform::export::plot::write_svg;
 use platform::output::{prepare_file, prepare_optional};
@@ -263,6 +266,35 @@ struct EvalArgs {
     /// time share of each tracker stage (every *_ms column) of this `slam run` stats.csv.
     #[arg(long, value_name = "stats.csv")]
     stats: Option<PathBuf>,
+    /// Also judge the loop closures of this file: one closure a line, `t_query t_match` (the
+    /// stamps in seconds of the querying keyframe and of the older keyframe it matched; `#`
+    /// lines are comments; an empty file: no loop closed). A closure is a true positive when
+    /// the ground truth at its two stamps is within --loop-distance and --loop-angle; prints
+    /// detections, true and false positives, precision, the keyframes with a revisit and the
+    /// recall.
+    #[arg(long, value_name = "FILE", requires = "est")]
+    loops: Option<PathBuf>,
+    /// The keyframe trajectory (TUM format) whose poses are the keyframes of --loops' recall
+    /// (default: every pose of EST).
+    #[arg(long, value_name = "FILE", requires = "loops")]
+    keyframes: Option<PathBuf>,
+    /// A keyframe has a revisit when its ground truth is within this distance of the ground
+    /// truth at least --revisit-gap earlier, metres.
+    #[arg(long, value_name = "M", default_value_t = REVISIT_DISTANCE)]
+    revisit_distance: f64,
+    /// ... and within this rotation, degrees.
+    #[arg(long, value_name = "DEG", default_value_t = REVISIT_ANGLE_DEG)]
+    revisit_angle: f64,
+    /// ... this long earlier at least, seconds.
+    #[arg(long, value_name = "S", default_value_t = REVISIT_MIN_GAP_S)]
+    revisit_gap: f64,
+    /// A loop closure is a true positive when the ground truth at its two stamps is within
+    /// this distance, metres.
+    #[arg(long, value_name = "M", default_value_t = MATCH_DISTANCE)]
+    loop_distance: f64,
+    /// ... and within this rotation, degrees.
+    #[arg(long, value_name = "DEG", default_value_t = MATCH_ANGLE_DEG)]
+    loop_angle: f64,
     /// Also draw the aligned trajectories from above and the ATE over time into this SVG file.
     #[arg(long, value_name = "FILE.svg")]
     plot: Option<PathBuf>,
@@ -343,6 +375,10 @@ fn eval(args: &EvalArgs) -> Result<()> {
         },
     };
     let report = evaluate(&gt, &est, &options)?;
+    let loops = match &args.loops {
+        Some(path) => Some(eval_loops(args, path, &gt, &est)?),
+        None => None,
+    };
     if let Some(path) = &args.plot {
         let view = write_svg(path, &gt, &est, &report.ate)?;
         let axes = ["x", "y", "z"];
@@ -359,13 +395,67 @@ fn eval(args: &EvalArgs) -> Result<()> {
         if let Some(l) = &latency {
             j["latency"] = l.to_json();
         }
+        if let Some(l) = &loops {
+            j["loops"] = l.to_json();
+        }
         emit(&format!("{j:#}\n"))
     } else {
-        match &latency {
-            Some(l) => emit(&format!("{report}\n{l}")),
-            None => emit(&format!("{report}")),
+        let mut text = format!("{report}");
+        if let Some(l) = &loops {
+            text.push_str(&format!("\n{l}"));
+        }
+        if let Some(l) = &latency {
+            text.push_str(&format!("\n{l}"));
+        }
+        emit(&text)
+    }
+}
+
+/// `slam eval --loops`: the detections of the loops file against the ground truth, over the
+/// keyframes of `--keyframes` (or every pose of the estimate).
+fn eval_loops(
+    args: &EvalArgs,
+    path: &std::path::Path,
+    gt: &Trajectory,
+    est: &Trajectory,
+) -> Result<LoopResult> {
+    for (flag, v) in [
+        ("--revisit-distance", args.revisit_distance),
+        ("--revisit-angle", args.revisit_angle),
+        ("--loop-distance", args.loop_distance),
+        ("--loop-angle", args.loop_angle),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(platform::error::Error::data(format!(
+                "{flag} expects a positive number, got {v}"
+            )));
         }
     }
+    if !(args.revisit_gap.is_finite() && args.revisit_gap >= 0.0) {
+        return Err(platform::error::Error::data(format!(
+            "--revisit-gap expects a number of seconds >= 0, got {}",
+            args.revisit_gap
+        )));
+    }
+    let loops = Loops::read(path)?;
+    let keyframes = match &args.keyframes {
+        Some(k) => {
+            let (kf, warnings) = Trajectory::read_tum_with_warnings(k)?;
+            print_warnings(&warnings, 10);
+            kf.stamps()
+        }
+        None => est.stamps(),
+    };
+    let options = LoopOptions {
+        revisit_distance: args.revisit_distance,
+        revisit_angle: args.revisit_angle.to_radians(),
+        revisit_min_gap: args.revisit_gap,
+        match_distance: args.loop_distance,
+        match_angle: args.loop_angle.to_radians(),
+        max_difference: args.max_diff,
+        offset: args.offset,
+    };
+    loop_closures(gt, &keyframes, &loops, &options)
 }
 
 /// Writes command output to stdout. A closed pipe (`slam info D | head`) ends the output
