@@ -318,6 +318,13 @@ pub fn loop_closures(
     })
 }
 
+/// `v` with at most 6 decimals and no trailing zeros (the thresholds, after the degrees went
+/// through radians).
+fn short(v: f64) -> String {
+    let s = format!("{v:.6}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
 impl fmt::Display for LoopResult {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let o = &self.options;
@@ -329,8 +336,8 @@ impl fmt::Display for LoopResult {
             self.detections.len(),
             self.true_positives(),
             self.false_positives(),
-            o.match_distance,
-            o.match_angle.to_degrees(),
+            short(o.match_distance),
+            short(o.match_angle.to_degrees()),
             ratio(self.precision())
         )?;
         writeln!(
@@ -339,9 +346,9 @@ impl fmt::Display for LoopResult {
              of a pose >= {} s earlier){}, {} of them closed by a true positive; recall {}",
             self.keyframes_with_revisit,
             self.keyframes,
-            o.revisit_distance,
-            o.revisit_angle.to_degrees(),
-            o.revisit_min_gap,
+            short(o.revisit_distance),
+            short(o.revisit_angle.to_degrees()),
+            short(o.revisit_min_gap),
             if self.keyframes_without_gt > 0 {
                 format!(", {} without ground truth", self.keyframes_without_gt)
             } else {
