@@ -41,7 +41,8 @@ struct Cli {
 enum Command {
     /// Evaluate an estimated trajectory against ground truth (ATE, RPE, RPD over KITTI
     /// segments and AGH Eq. 10, consecutive-pose jumps, gaps and AirSim pose jumps; TUM format
-    /// files), and/or the frame latency and stage times of a `slam run` stats.csv (--stats).
+    /// files), loop-closure precision and recall (--loops), and/or the frame latency and
+    /// stage times of a `slam run` stats.csv (--stats).
     Eval(EvalArgs),
     /// Summarise a dataset folder: frames, duration, rate, gaps, ground-truth coverage.
     Info(InfoArgs),
