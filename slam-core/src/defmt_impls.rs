@@ -9,7 +9,7 @@
 
 use defmt::{write, Format, Formatter};
 
-use crate::backend::{AssociationScratch, Backend, BackendScratch, WindowScratch};
+use crate::backend::{AssociationScratch, Backend, BackendScratch, LoopScratch, WindowScratch};
 use crate::features::extractor::Extractor;
 use crate::features::grid::CandidateBuffer;
 use crate::geometry::fundamental::Fundamental;
@@ -21,6 +21,7 @@ use crate::map::octree::{Leaves, Octree, SliceSink, UpdateSet};
 use crate::object::corners::CornerScratch;
 use crate::object::tracker::ObjectSlot;
 use crate::object::{ObjectResources, ObjectTracker, TemplateRedetector};
+use crate::optim::pose_graph::{Edge, PoseGraph};
 use crate::tracking::correspondence::CorrespondenceSet;
 use crate::tracking::dynamic::{DynamicState, GridCandidates, VotingScratch};
 use crate::tracking::keyframe::{Keyframe, Keyframes};
@@ -44,6 +45,29 @@ impl Format for Pose {
             "Pose {{ rotation: {}, translation: {} }}",
             rows(self.rotation.matrix()),
             [t.x, t.y, t.z]
+        );
+    }
+}
+
+impl Format for Edge {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "Edge {{ {} -> {}, from_from_to: {}, weights: {} m^-2, {} rad^-2 }}",
+            self.from, self.to, self.from_from_to, self.translation_weight, self.rotation_weight
+        );
+    }
+}
+
+impl<const V: usize, const E: usize> Format for PoseGraph<V, E> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "PoseGraph {{ {}/{} vertices, {}/{} edges }}",
+            self.len(),
+            V,
+            self.edge_count(),
+            E
         );
     }
 }
@@ -355,6 +379,19 @@ impl Format for KeyframeMap<'_> {
     }
 }
 
+impl<const M: usize> Format for LoopScratch<M> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "LoopScratch {{ {}/{} pool, {}/{} matches }}",
+            self.pool_len(),
+            M,
+            self.match_count(),
+            M
+        );
+    }
+}
+
 impl<const N: usize> Format for AssociationScratch<N> {
     fn format(&self, f: Formatter<'_>) {
         write!(f, "AssociationScratch {{ {} points }}", self.depths().len());
@@ -551,4 +588,13 @@ fn every_public_type_is_format() {
     is_format::<object::tracker::ObjectResources<4, 2, [u8; 0]>>();
     is_format::<object::tracker::ObjectTracker<'static, 4, 2>>();
     is_format::<object::tracker::ObjectTracker<'static, 4, 2, crate::image::InPlace>>();
+    is_format::<optim::pose_graph::Edge>();
+    is_format::<optim::pose_graph::PoseGraphConfig>();
+    is_format::<optim::pose_graph::PoseGraphStop>();
+    is_format::<optim::pose_graph::PoseGraphReport>();
+    is_format::<optim::pose_graph::PoseGraph<4, 4>>();
+    is_format::<backend::LoopConfig>();
+    is_format::<backend::LoopReport>();
+    is_format::<backend::LoopState>();
+    is_format::<backend::LoopScratch<4>>();
 }

@@ -15,9 +15,12 @@
 //!
 //! - [`associate`]: the new keyframe's points find their landmarks.
 //! - [`local_ba`]: the window, the problem, the write-back.
+//! - [`loop_closing`]: loop detection by pose, verification by descriptors and PnP, correction
+//!   by a pose graph, fusion of the re-found landmarks ([`close_loop`]).
 
 pub mod associate;
 pub mod local_ba;
+pub mod loop_closing;
 
 use fixed::types::U0F8;
 
@@ -30,6 +33,7 @@ use crate::Error;
 
 pub use associate::{associate, AssociationConfig, AssociationScratch};
 pub use local_ba::{local_bundle_adjustment, LocalBaReport, WindowConfig, WindowScratch};
+pub use loop_closing::{close_loop, LoopConfig, LoopReport, LoopScratch, LoopState};
 
 /// What the back end does with each keyframe.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

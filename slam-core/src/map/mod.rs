@@ -4,6 +4,7 @@
 //! byte slices).
 
 pub mod file;
+pub mod keyframe_map;
 pub mod octree;
 
 pub use octree::{
