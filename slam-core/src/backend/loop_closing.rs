@@ -78,11 +78,12 @@ pub struct LoopConfig {
     pub covisibility_translation_weight: f32,
     /// Information of each rotation component of a covisibility edge, 1/rad^2. Default 1e4.
     pub covisibility_rotation_weight: f32,
-    /// Information of each translation component of the loop edge, 1/m^2. Default 1e5
-    /// (3 mm: a PnP pose over tens of inliers).
+    /// Information of each translation component of the loop edge, 1/m^2. Default 1e6
+    /// (1 mm): a hundred times the odometry's, so that the query lands on its PnP pose in the
+    /// old map (where the tracker goes on) and the chain takes up the drift.
     pub loop_translation_weight: f32,
-    /// Information of each rotation component of the loop edge, 1/rad^2. Default 1e5
-    /// (3 mrad).
+    /// Information of each rotation component of the loop edge, 1/rad^2. Default 1e6
+    /// (1 mrad).
     pub loop_rotation_weight: f32,
     /// Two non-consecutive keyframes sharing at least this many landmarks get a covisibility
     /// edge. Default 30.
@@ -90,14 +91,12 @@ pub struct LoopConfig {
     /// The verification's PnP RANSAC (its `min_inliers` is raised to
     /// [`LoopConfig::min_inliers`]). Default [`PnpConfig::default`].
     pub pnp: PnpConfig,
-    /// The pose graph's solver. Default [`PoseGraphConfig::default`] with 50 iterations.
+    /// The pose graph's solver. Default [`PoseGraphConfig::default`].
     pub pose_graph: PoseGraphConfig,
 }
 
 impl Default for LoopConfig {
     fn default() -> Self {
-        let mut pose_graph = PoseGraphConfig::default();
-        pose_graph.iterations = 50;
         Self {
             min_separation_keyframes: 30,
             max_distance_m: 1.0,
@@ -112,11 +111,11 @@ impl Default for LoopConfig {
             odometry_rotation_weight: 1e4,
             covisibility_translation_weight: 1e4,
             covisibility_rotation_weight: 1e4,
-            loop_translation_weight: 1e5,
-            loop_rotation_weight: 1e5,
+            loop_translation_weight: 1e6,
+            loop_rotation_weight: 1e6,
             min_covisible_for_edge: 30,
             pnp: PnpConfig::default(),
-            pose_graph,
+            pose_graph: PoseGraphConfig::default(),
         }
     }
 }
@@ -366,7 +365,8 @@ pub fn close_loop<const V: usize, const E: usize, const M: usize>(
         return report;
     };
     report.pose_graph = Some(pg);
-    if !(pg.final_cost < pg.initial_cost) || !pg.final_cost.is_finite() {
+    let improved = pg.final_cost.is_finite() && pg.final_cost < pg.initial_cost;
+    if !improved {
         return report;
     }
     // Landmarks first (they need the keyframes' old poses), then the keyframes.
@@ -623,4 +623,348 @@ fn build_graph<const V: usize, const E: usize>(
         }
     }
     Some(graph.optimise(&cfg.pose_graph))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::keyframe_map::{KeyframeRecord, Landmark, MapObservation, NewObservation};
+    use fixed::types::U0F8;
+    use nalgebra::{Matrix3, Rotation3, Vector3};
+    use std::boxed::Box;
+    use std::collections::HashMap;
+    use std::println;
+    use std::vec;
+    use std::vec::Vec as StdVec;
+
+    const CAMERA: PinholeCamera = PinholeCamera::new(500.0, 500.0, 320.0, 240.0);
+    const WIDTH: f32 = 640.0;
+    const HEIGHT: f32 = 480.0;
+    /// Keyframes per turn of the circle, and in all (the last four return to the start).
+    const PER_TURN: usize = 44;
+    const KEYFRAMES: usize = 48;
+    const POINTS: usize = 2000;
+    /// The synthetic "association" joins a landmark last seen at most this many keyframes ago.
+    const ASSOCIATION_GAP: usize = 10;
+
+    struct Storage {
+        k: StdVec<KeyframeRecord>,
+        l: StdVec<Landmark>,
+        o: StdVec<MapObservation>,
+    }
+
+    fn storage() -> Storage {
+        Storage {
+            k: vec![KeyframeRecord::EMPTY; 64],
+            l: vec![Landmark::EMPTY; 4096],
+            o: vec![MapObservation::EMPTY; 32768],
+        }
+    }
+
+    struct Rng(u64);
+
+    impl Rng {
+        fn next_u32(&mut self) -> u32 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 16) as u32
+        }
+        fn uniform(&mut self, lo: f32, hi: f32) -> f32 {
+            lo + (hi - lo) * (self.next_u32() as f32 / u32::MAX as f32)
+        }
+        fn descriptor(&mut self) -> Descriptor {
+            let mut d = Descriptor::default();
+            for w in d.0.iter_mut() {
+                *w = self.next_u32();
+            }
+            d
+        }
+    }
+
+    /// The scene's truth: the keyframes' true poses, the points, and which point each
+    /// landmark slot is.
+    struct Truth {
+        poses: StdVec<Pose>,
+        points: StdVec<[f32; 3]>,
+        slot_point: HashMap<u32, usize>,
+    }
+
+    /// The true pose of keyframe `i`: on a circle of radius 0.5 m (0.55 m on the return),
+    /// looking outward, the image's rows down the world's `-z`.
+    fn true_pose(i: usize) -> Pose {
+        let theta = i as f32 * core::f32::consts::TAU / PER_TURN as f32;
+        let r = if i >= PER_TURN { 0.55 } else { 0.5 };
+        let (s, c) = theta.sin_cos();
+        let z = Vector3::new(c, s, 0.0);
+        let y = Vector3::new(0.0, 0.0, -1.0);
+        let x = y.cross(&z);
+        Pose::new(
+            Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z])),
+            Vector3::new(r * c, r * s, 0.0),
+        )
+    }
+
+    /// The drift of keyframe `i`'s stored pose (a world-frame motion): none up to keyframe 5,
+    /// then growing linearly to about 0.19 m and 3.4 degrees at the last.
+    fn drift(i: usize) -> Pose {
+        let s = ((i as f32 - 5.0) / (KEYFRAMES as f32 - 6.0)).clamp(0.0, 1.0);
+        let xi = [0.15, -0.1, 0.05, 0.01, -0.01, 0.06];
+        Pose::exp(&xi.map(|v| v * s))
+    }
+
+    /// Fills `map` with the drifted circle. With `unrelated_return`, the points seen again
+    /// after a gap (the return) get new descriptors, so the loop cannot be recognised.
+    fn fill(map: &mut KeyframeMap<'_>, unrelated_return: bool) -> Truth {
+        let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+        let points: StdVec<[f32; 3]> = (0..POINTS)
+            .map(|_| {
+                let phi = rng.uniform(0.0, core::f32::consts::TAU);
+                [3.0 * phi.cos(), 3.0 * phi.sin(), rng.uniform(-1.0, 1.0)]
+            })
+            .collect();
+        let mut descriptors: StdVec<Descriptor> = (0..POINTS).map(|_| rng.descriptor()).collect();
+        // Per point: its landmark slot and the last keyframe that saw it.
+        let mut seen: StdVec<Option<(u32, usize)>> = vec![None; POINTS];
+        let mut truth = Truth {
+            poses: StdVec::new(),
+            points: points.clone(),
+            slot_point: HashMap::new(),
+        };
+        for i in 0..KEYFRAMES {
+            let t_true = true_pose(i);
+            let t_est = drift(i).compose(&t_true);
+            let camera_from_world = t_true.inverse();
+            let mut visible = StdVec::new();
+            for (p, w) in points.iter().enumerate() {
+                let c = camera_from_world.transform_array(*w);
+                let Some(px) = CAMERA.project(c) else {
+                    continue;
+                };
+                if c[2] < 0.1 || px[0] < 0.0 || px[1] < 0.0 || px[0] >= WIDTH || px[1] >= HEIGHT {
+                    continue;
+                }
+                let landmark = match seen[p] {
+                    Some((slot, last)) if i - last <= ASSOCIATION_GAP => Some(slot),
+                    Some(_) => {
+                        if unrelated_return {
+                            descriptors[p] = rng.descriptor();
+                        }
+                        None
+                    }
+                    None => None,
+                };
+                visible.push((
+                    p,
+                    NewObservation {
+                        landmark,
+                        world: t_est.transform_array(c),
+                        pixel: px,
+                        depth_m: c[2],
+                        level: 0,
+                        descriptor: descriptors[p],
+                        dynamic_probability: U0F8::ZERO,
+                    },
+                ));
+            }
+            let frame = u32::try_from(i).unwrap();
+            let r = map
+                .insert_keyframe(frame, t_est, visible.iter().map(|v| v.1))
+                .unwrap();
+            assert_eq!(r.refused, 0);
+            let slots: StdVec<u32> = map.observations_of(r.id).map(|o| o.landmark).collect();
+            for ((p, _), slot) in visible.iter().zip(slots) {
+                seen[*p] = Some((slot, i));
+                truth.slot_point.entry(slot).or_insert(*p);
+            }
+            truth.poses.push(t_true);
+        }
+        truth
+    }
+
+    fn position_error(map: &KeyframeMap<'_>, truth: &Truth, id: u32) -> f32 {
+        let k = map.keyframe(id).unwrap();
+        (k.world_from_camera.translation - truth.poses[id as usize].translation).norm()
+    }
+
+    fn mean_error(map: &KeyframeMap<'_>, truth: &Truth, ids: core::ops::Range<u32>) -> f32 {
+        let n = ids.len() as f32;
+        ids.map(|id| position_error(map, truth, id)).sum::<f32>() / n
+    }
+
+    /// Mean distance of the landmarks made by keyframes `ids` from their true points.
+    fn landmark_error(map: &KeyframeMap<'_>, truth: &Truth, ids: core::ops::Range<u32>) -> f32 {
+        let (mut sum, mut n) = (0.0, 0);
+        for (slot, l) in map.landmarks() {
+            if !ids.contains(&l.reference_keyframe) {
+                continue;
+            }
+            let p = truth.points[truth.slot_point[&slot]];
+            sum += (Vector3::from(l.world) - Vector3::from(p)).norm();
+            n += 1;
+        }
+        sum / n as f32
+    }
+
+    type Graph = PoseGraph<64, 512>;
+
+    fn snapshot(map: &KeyframeMap<'_>) -> (StdVec<Pose>, StdVec<[f32; 3]>) {
+        (
+            map.keyframes().map(|k| k.world_from_camera).collect(),
+            map.landmarks().map(|(_, l)| l.world).collect(),
+        )
+    }
+
+    #[test]
+    fn drifted_return_closes_the_loop_and_the_cooldown_holds() {
+        let mut s = storage();
+        let mut map = KeyframeMap::new(&mut s.k, &mut s.l, &mut s.o).unwrap();
+        let truth = fill(&mut map, false);
+        let query = map.newest_id().unwrap();
+        assert_eq!(query, KEYFRAMES as u32 - 1);
+        let before_newest = position_error(&map, &truth, query);
+        let before_middle = mean_error(&map, &truth, 15..36);
+        let before_landmarks = landmark_error(&map, &truth, 30..48);
+        let alive_before = map.landmark_count();
+        let cfg = LoopConfig::default();
+        let mut state = LoopState::new();
+        let mut graph: Box<Graph> = Box::default();
+        let mut scratch: Box<LoopScratch<1024>> = Box::default();
+        let r = close_loop(
+            &mut map,
+            &CAMERA,
+            &cfg,
+            &mut state,
+            &mut graph,
+            &mut scratch,
+        );
+        let after_newest = position_error(&map, &truth, query);
+        let after_middle = mean_error(&map, &truth, 15..36);
+        let after_landmarks = landmark_error(&map, &truth, 30..48);
+        println!("{r:?}");
+        println!(
+            "newest keyframe error {before_newest:.4} m -> {after_newest:.4} m; keyframes 15-35 \
+             mean {before_middle:.4} m -> {after_middle:.4} m; landmarks of keyframes 30-47 \
+             {before_landmarks:.4} m -> {after_landmarks:.4} m; landmarks {alive_before} -> {}",
+            map.landmark_count()
+        );
+        // Keyframe 47 is where keyframe 3 was (5 cm further out).
+        let matched = r.matched_keyframe.unwrap();
+        assert!((1..=5).contains(&matched), "matched {matched}");
+        assert!(r.corrected);
+        assert!(r.inliers >= cfg.min_inliers);
+        assert!(before_newest > 0.15);
+        assert!(after_newest < 0.005);
+        assert!(after_middle < 0.5 * before_middle);
+        assert!(after_landmarks < 0.5 * before_landmarks);
+        assert!(r.landmarks_fused >= 40);
+        assert_eq!(map.landmark_count(), alive_before - r.landmarks_fused);
+        assert_eq!(map.stats().fused as usize, r.landmarks_fused);
+        assert_eq!(r.keyframes_moved, (query - matched) as usize);
+        assert!((r.correction_translation_m - before_newest).abs() < 0.05);
+        assert_eq!(state.last_closure, Some(query));
+        assert_eq!(state.closures, 1);
+
+        // The cooldown: the same query again searches nothing and moves nothing.
+        let snap = snapshot(&map);
+        let searches = state.searches;
+        let again = close_loop(
+            &mut map,
+            &CAMERA,
+            &cfg,
+            &mut state,
+            &mut graph,
+            &mut scratch,
+        );
+        assert!(again.cooldown);
+        assert_eq!(again.candidates_checked, 0);
+        assert_eq!(again.matched_keyframe, None);
+        assert_eq!(state.searches, searches);
+        assert_eq!(snapshot(&map), snap);
+    }
+
+    #[test]
+    fn a_return_with_unrelated_descriptors_closes_nothing() {
+        let mut s = storage();
+        let mut map = KeyframeMap::new(&mut s.k, &mut s.l, &mut s.o).unwrap();
+        fill(&mut map, true);
+        let snap = snapshot(&map);
+        let stats = map.stats();
+        let mut state = LoopState::new();
+        let mut graph: Box<Graph> = Box::default();
+        let mut scratch: Box<LoopScratch<1024>> = Box::default();
+        let r = close_loop(
+            &mut map,
+            &CAMERA,
+            &LoopConfig::default(),
+            &mut state,
+            &mut graph,
+            &mut scratch,
+        );
+        println!("{r:?}");
+        assert!(r.candidates_checked > 0);
+        assert_eq!(r.matched_keyframe, None);
+        assert!(!r.corrected);
+        assert_eq!((r.keyframes_moved, r.landmarks_fused), (0, 0));
+        assert_eq!(snapshot(&map), snap);
+        assert_eq!(map.stats(), stats);
+        assert_eq!(state.last_closure, None);
+    }
+
+    #[test]
+    fn an_empty_or_one_keyframe_map_does_nothing() {
+        let mut s = storage();
+        let mut map = KeyframeMap::new(&mut s.k, &mut s.l, &mut s.o).unwrap();
+        let mut state = LoopState::new();
+        let mut graph: Box<PoseGraph<4, 8>> = Box::default();
+        let mut scratch: Box<LoopScratch<16>> = Box::default();
+        let cfg = LoopConfig::default();
+        let r = close_loop(
+            &mut map,
+            &CAMERA,
+            &cfg,
+            &mut state,
+            &mut graph,
+            &mut scratch,
+        );
+        assert_eq!(r, LoopReport::default());
+        assert_eq!(state, LoopState::new());
+        let pts = (0..50).map(|i| NewObservation {
+            landmark: None,
+            world: [i as f32 * 0.01, 0.0, 2.0],
+            pixel: [320.0 + i as f32, 240.0],
+            depth_m: 2.0,
+            level: 0,
+            descriptor: Descriptor([i; 8]),
+            dynamic_probability: U0F8::ZERO,
+        });
+        map.insert_keyframe(0, Pose::IDENTITY, pts).unwrap();
+        let snap = snapshot(&map);
+        let r = close_loop(
+            &mut map,
+            &CAMERA,
+            &cfg,
+            &mut state,
+            &mut graph,
+            &mut scratch,
+        );
+        assert_eq!(r.query, Some(0));
+        assert_eq!((r.candidates_found, r.candidates_checked), (0, 0));
+        assert!(!r.corrected);
+        assert_eq!(snapshot(&map), snap);
+        // A zero separation makes the query its own candidate by pose, but it shares all its
+        // landmarks with itself.
+        let mut cfg0 = cfg;
+        cfg0.min_separation_keyframes = 0;
+        let r = close_loop(
+            &mut map,
+            &CAMERA,
+            &cfg0,
+            &mut state,
+            &mut graph,
+            &mut scratch,
+        );
+        assert_eq!(r.candidates_found, 0);
+        assert_eq!(snapshot(&map), snap);
+    }
 }
