@@ -243,8 +243,11 @@ fn pose_gap(a: &Pose, b: &Pose) -> (f32, f32) {
 
 /// The loop closure with the map's newest keyframe as the query (see the module
 /// documentation): finds, verifies and corrects a loop, or does nothing. `graph` holds the
-/// newest `V` keyframes (with at most `E` edges); `scratch` at most `M` old landmarks and
-/// matches per verification. Never fails: a full buffer only limits the search.
+/// newest `V` keyframes with at most `E` edges (`E >= V`: the `V - 1` odometry edges and the
+/// loop edge come first, the covisibility edges take the rest); `scratch` at most `M` old
+/// landmarks and `M` matches per verification. Never fails: a full buffer only limits the
+/// search, and a graph that cannot hold the loop leaves the map as it was. The cooldown is
+/// set only by a correction.
 pub fn close_loop<const V: usize, const E: usize, const M: usize>(
     map: &mut KeyframeMap<'_>,
     camera: &PinholeCamera,
