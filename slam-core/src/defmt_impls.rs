@@ -9,7 +9,7 @@
 
 use defmt::{write, Format, Formatter};
 
-use crate::backend::{AssociationScratch, Backend, BackendScratch, WindowScratch};
+use crate::backend::{AssociationScratch, Backend, BackendScratch, LoopScratch, WindowScratch};
 use crate::features::extractor::Extractor;
 use crate::features::grid::CandidateBuffer;
 use crate::geometry::fundamental::Fundamental;
@@ -395,6 +395,19 @@ impl Format for KeyframeMap<'_> {
     }
 }
 
+impl<const M: usize> Format for LoopScratch<M> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "LoopScratch {{ {}/{} pool, {}/{} matches }}",
+            self.pool_len(),
+            M,
+            self.match_count(),
+            M
+        );
+    }
+}
+
 impl<const N: usize> Format for AssociationScratch<N> {
     fn format(&self, f: Formatter<'_>) {
         write!(f, "AssociationScratch {{ {} points }}", self.depths().len());
@@ -604,4 +617,8 @@ fn every_public_type_is_format() {
     is_format::<optim::pose_graph::PoseGraphStop>();
     is_format::<optim::pose_graph::PoseGraphReport>();
     is_format::<optim::pose_graph::PoseGraph<4, 4>>();
+    is_format::<backend::LoopConfig>();
+    is_format::<backend::LoopReport>();
+    is_format::<backend::LoopState>();
+    is_format::<backend::LoopScratch<4>>();
 }
