@@ -9,7 +9,9 @@
 use std::collections::HashMap;
 
 use nalgebra::Isometry3;
-use slam_core::backend::{Backend, BackendConfig, BackendMode, BackendReport, BackendScratch};
+use slam_core::backend::{
+    Backend, BackendConfig, BackendMode, BackendReport, BackendScratch, LoopCloser, LoopReport,
+};
 use slam_core::map::keyframe_map::{KeyframeMap, KeyframeRecord, Landmark, MapObservation};
 use slam_core::Pose;
 
@@ -29,6 +31,16 @@ pub const HOST_BA_POSES: usize = 16;
 pub const HOST_BA_LANDMARKS: usize = 2_000;
 /// Observations of the host's local bundle adjustment.
 pub const HOST_BA_OBSERVATIONS: usize = 10_000;
+
+/// Keyframes of the host's loop-closing pose graph.
+pub const HOST_LOOP_KEYFRAMES: usize = 256;
+/// Edges of the host's loop-closing pose graph.
+pub const HOST_LOOP_EDGES: usize = 1024;
+/// Descriptor matches of the host's loop verification.
+pub const HOST_LOOP_MATCHES: usize = 2048;
+
+/// The host's loop closer.
+pub type HostLoopCloser = LoopCloser<HOST_LOOP_KEYFRAMES, HOST_LOOP_EDGES, HOST_LOOP_MATCHES>;
 
 /// The host back end's scratch for keyframes of `N` points.
 pub type HostBackendScratch<const N: usize = HOST_MAX_POINTS> =
@@ -191,6 +203,12 @@ pub struct BackendTally {
     pub retired: usize,
     /// Seconds spent in the back end.
     pub seconds: f64,
+    /// Loop searches run.
+    pub loop_searches: usize,
+    /// Loops closed.
+    pub loops_closed: usize,
+    /// Seconds of the slowest loop correction (search, verification, pose graph, fusion).
+    pub slowest_loop_seconds: f64,
 }
 
 impl BackendTally {
@@ -209,6 +227,15 @@ impl BackendTally {
                 self.excluded_by_credibility += b.observations_excluded_by_credibility;
                 self.beyond_huber += b.observations_beyond_huber;
             }
+        }
+    }
+
+    /// Adds one loop search, which took `seconds`.
+    pub fn add_loop(&mut self, r: &LoopReport, seconds: f64) {
+        self.loop_searches += usize::from(!r.cooldown && r.query.is_some());
+        if r.corrected {
+            self.loops_closed += 1;
+            self.slowest_loop_seconds = self.slowest_loop_seconds.max(seconds);
         }
     }
 

@@ -32,7 +32,9 @@ use slam_core::{
     Clock, FrameOutput, PinholeCamera, Tracker, TrackerConfig, TrackerResources, TrackingState,
 };
 
-use crate::backend::{backend_config, BackendTally, HostBackendStorage, RefinedTrajectory};
+use crate::backend::{
+    backend_config, BackendTally, HostBackendStorage, HostLoopCloser, RefinedTrajectory,
+};
 use crate::dataset::{Dataset, Layout};
 use crate::error::{shown, Error, Result};
 use crate::eval::{evaluate, EvalOptions, EvalReport};
@@ -102,6 +104,9 @@ pub struct RunSummary {
     pub warnings: Vec<String>,
     /// What the back end did (`None` when it was off).
     pub backend: Option<BackendTally>,
+    /// The loops closed: the stamps of the querying keyframe and of the old keyframe it
+    /// matched.
+    pub loops: Vec<(f64, f64)>,
 }
 
 impl RunSummary {
@@ -168,6 +173,8 @@ pub struct RunOptions {
     /// The back end (`None`: off, the tracker alone). Default: local bundle adjustment for
     /// the full profile; off for the embedded one, whose firmware has none.
     pub backend: Option<BackendMode>,
+    /// Close loops when the back end runs (default true).
+    pub loop_closing: bool,
 }
 
 impl Default for RunOptions {
@@ -182,6 +189,7 @@ impl Default for RunOptions {
             cell_dilation: None,
             profile: Profile::Full,
             backend: Some(BackendMode::LocalBundleAdjustment),
+            loop_closing: true,
         }
     }
 }
@@ -356,9 +364,19 @@ pub fn run_dataset(
     };
     let cfg = options.tracker_config(w, h);
     let tracked = match options.profile {
-        Profile::Full => track_frames(camera, cfg, n, source, options.backend, progress)?,
+        Profile::Full => {
+            let backend = options.backend.map(|mode| BackendChoice {
+                mode,
+                loop_closing: options.loop_closing,
+            });
+            track_frames(camera, cfg, n, source, backend, progress)?
+        }
         Profile::Embedded => {
-            track_frames_embedded(camera, cfg, n, source, options.backend, progress)?
+            let backend = options.backend.map(|mode| BackendChoice {
+                mode,
+                loop_closing: false,
+            });
+            track_frames_embedded(camera, cfg, n, source, backend, progress)?
         }
     };
     let Tracked {
@@ -366,6 +384,7 @@ pub fn run_dataset(
         trajectory,
         keyframes,
         backend,
+        loops,
     } = tracked;
     let gt = dataset.ground_truth.len();
     let (report, not_evaluated) = if gt == 0 {
@@ -398,6 +417,7 @@ pub fn run_dataset(
         not_evaluated,
         warnings,
         backend,
+        loops,
     })
 }
 
@@ -491,10 +511,23 @@ pub fn write_outputs(summary: &RunSummary, out: &Path) -> Result<Vec<PathBuf>> {
         );
     }
     staged.write(&stats, csv.as_bytes())?;
+    if summary.backend.is_some() {
+        let mut text = String::from(
+            "# loops closed: t_query t_match (stamps of the querying and the matched keyframe, s)\n",
+        );
+        for (q, m) in &summary.loops {
+            let _ = writeln!(text, "{q:.6} {m:.6}");
+        }
+        staged.write(&out.join(LOOPS_FILE), text.as_bytes())?;
+    }
     let files = staged.commit()?;
     created.keep();
     Ok(files)
 }
+
+/// The loops file a run with the back end writes beside the trajectory (the format
+/// `slam eval --loops` reads).
+pub const LOOPS_FILE: &str = "loops.txt";
 
 /// Largest time difference between a frame and its mask, seconds.
 pub const MASK_MAX_DIFFERENCE: f64 = 0.005;
@@ -525,6 +558,17 @@ pub struct Tracked {
     pub keyframes: Trajectory,
     /// What the back end did (`None` when it was off).
     pub backend: Option<BackendTally>,
+    /// The loops closed (querying and matched keyframe stamps).
+    pub loops: Vec<(f64, f64)>,
+}
+
+/// The back end of a run: its mode, and whether loops are closed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BackendChoice {
+    /// What is done per keyframe.
+    pub mode: BackendMode,
+    /// Close loops too (after the local bundle adjustment).
+    pub loop_closing: bool,
 }
 
 /// Where [`track_frames`] gets its frames.
@@ -549,7 +593,7 @@ pub fn track_frames(
     cfg: TrackerConfig,
     n: usize,
     source: FrameSource<'_>,
-    backend: Option<BackendMode>,
+    backend: Option<BackendChoice>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Tracked> {
     track_with::<HOST_MAX_POINTS, HOST_KEYFRAMES, HOST_CANDIDATES>(
@@ -569,7 +613,7 @@ pub fn track_frames_embedded(
     cfg: TrackerConfig,
     n: usize,
     source: FrameSource<'_>,
-    backend: Option<BackendMode>,
+    backend: Option<BackendChoice>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Tracked> {
     if backend.is_some() {
@@ -591,9 +635,10 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
     cfg: TrackerConfig,
     n: usize,
     source: FrameSource<'_>,
-    backend_mode: Option<BackendMode>,
+    backend_choice: Option<BackendChoice>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Tracked> {
+    let backend_mode = backend_choice.map(|b| b.mode);
     let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(cfg.width, cfg.height, &cfg.pyramid)];
     let mut resources: Box<TrackerResources<N, K, C, Vec<u8>>> =
         Box::new(TrackerResources::with_pixels(pixels));
@@ -615,6 +660,11 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
         ),
         _ => None,
     };
+    let mut closer: Option<Box<HostLoopCloser>> = backend_choice
+        .filter(|b| b.loop_closing)
+        .map(|_| Box::default());
+    let mut loops = Vec::new();
+    let mut stamp_of_frame = std::collections::HashMap::new();
     let mut refined = RefinedTrajectory::default();
     let mut tally = BackendTally::default();
     let mut clock = HostClock(Instant::now());
@@ -664,8 +714,25 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
                 let r = b
                     .keyframe_made(&mut tracker)
                     .map_err(|e| Error::data(format!("{}: back end: {e}", where_())))?;
-                refined.update(b.map());
                 tally.add(&r, t1.elapsed().as_secs_f64());
+                stamp_of_frame.insert(tracker.frame(), f.stamp);
+                if let Some(c) = closer.as_deref_mut() {
+                    let t2 = Instant::now();
+                    let lr = b.close_loop(&mut tracker, c);
+                    tally.add_loop(&lr, t2.elapsed().as_secs_f64());
+                    if lr.corrected {
+                        let frame_of = |id: Option<u32>| {
+                            let frame = b.map().keyframe(id?)?.frame;
+                            stamp_of_frame.get(&frame).copied()
+                        };
+                        if let (Some(q), Some(m)) =
+                            (frame_of(lr.query), frame_of(lr.matched_keyframe))
+                        {
+                            loops.push((q, m));
+                        }
+                    }
+                }
+                refined.update(b.map());
             }
             seconds += t1.elapsed().as_secs_f64();
         }
@@ -717,5 +784,6 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
         trajectory: Trajectory::from_poses(poses),
         keyframes: Trajectory::from_poses(kfs),
         backend: backend.map(|_| tally),
+        loops,
     })
 }

@@ -9,7 +9,9 @@
 
 use defmt::{write, Format, Formatter};
 
-use crate::backend::{AssociationScratch, Backend, BackendScratch, LoopScratch, WindowScratch};
+use crate::backend::{
+    AssociationScratch, Backend, BackendScratch, LoopCloser, LoopScratch, WindowScratch,
+};
 use crate::features::extractor::Extractor;
 use crate::features::grid::CandidateBuffer;
 use crate::geometry::fundamental::Fundamental;
@@ -444,6 +446,16 @@ impl<const N: usize, const P: usize, const L: usize, const O: usize> Format
     }
 }
 
+impl<const V: usize, const E: usize, const M: usize> Format for LoopCloser<V, E, M> {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "LoopCloser {{ state: {}, keyframes {}, edges {} }}",
+            self.state, V, E
+        );
+    }
+}
+
 /// Compile-time check that every public type of the crate implements `Format`.
 #[allow(dead_code)]
 fn every_public_type_is_format() {
@@ -621,4 +633,5 @@ fn every_public_type_is_format() {
     is_format::<backend::LoopReport>();
     is_format::<backend::LoopState>();
     is_format::<backend::LoopScratch<4>>();
+    is_format::<backend::LoopCloser<4, 4, 4>>();
 }

@@ -28,6 +28,7 @@ use crate::geometry::se3::Pose;
 use crate::image::FrameAccess;
 use crate::map::keyframe_map::{InsertReport, KeyframeMap, NewObservation, NO_LANDMARK};
 use crate::optim::bundle::{BundleConfig, LocalBundle};
+use crate::optim::pose_graph::PoseGraph;
 use crate::tracking::Tracker;
 use crate::Error;
 
@@ -45,7 +46,7 @@ pub enum BackendMode {
     LocalBundleAdjustment,
 }
 
-/// The back end's parameters.
+/// The back end's parameters (loop closing has its own, in [`LoopCloser`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
@@ -61,12 +62,63 @@ pub struct BackendConfig {
 }
 
 impl Default for BackendConfig {
+    /// The defaults of each part, except the depth noise of the bundle adjustment: its
+    /// constant term is 5 mm here, not the solver's 1 mm. A Kinect's depth at a corner is
+    /// often its neighbour's (and on 7-Scenes depth and colour are not registered), and the
+    /// tighter term made the solve trust those depths: on 7-Scenes frames 0-299 ATE 2.70 cm
+    /// at 1 mm against 2.08 cm at 5 mm, and 0.67 / 0.57 / 0.84 against 0.55 / 0.46 / 0.44 cm
+    /// on room-static seeds 1-3 (`docs/decisions.md`).
     fn default() -> Self {
+        let bundle = BundleConfig {
+            depth_sigma_constant: 0.005,
+            ..BundleConfig::default()
+        };
         Self {
             mode: BackendMode::LocalBundleAdjustment,
             association: AssociationConfig::default(),
             window: WindowConfig::default(),
-            bundle: BundleConfig::default(),
+            bundle,
+        }
+    }
+}
+
+/// The loop closer's resources, beside the back end: its configuration and state, a pose
+/// graph of `V` keyframes and `E` edges, and the scratch of `M` matches. A firmware without
+/// loop closing does without it.
+pub struct LoopCloser<const V: usize, const E: usize, const M: usize> {
+    /// The configuration.
+    pub config: LoopConfig,
+    /// Closures so far and the cooldown.
+    pub state: LoopState,
+    graph: PoseGraph<V, E>,
+    scratch: LoopScratch<M>,
+}
+
+impl<const V: usize, const E: usize, const M: usize> core::fmt::Debug for LoopCloser<V, E, M> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("LoopCloser")
+            .field("state", &self.state)
+            .field("keyframes", &V)
+            .field("edges", &E)
+            .field("matches", &M)
+            .finish()
+    }
+}
+
+impl<const V: usize, const E: usize, const M: usize> Default for LoopCloser<V, E, M> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const V: usize, const E: usize, const M: usize> LoopCloser<V, E, M> {
+    /// A loop closer with the default configuration.
+    pub fn new() -> Self {
+        Self {
+            config: LoopConfig::default(),
+            state: LoopState::new(),
+            graph: PoseGraph::new(),
+            scratch: LoopScratch::new(),
         }
     }
 }
@@ -246,6 +298,43 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
             report.keyframes_adjusted = self.write_to_tracker(tracker);
         }
         Ok(report)
+    }
+
+    /// Looks for a loop closed by the newest keyframe (after [`Backend::keyframe_made`]) and,
+    /// when one is verified, corrects the map by pose-graph optimisation, fuses the landmarks
+    /// found twice and moves every kept keyframe of the tracker to its corrected pose.
+    pub fn close_loop<
+        const K: usize,
+        const C: usize,
+        F: FrameAccess,
+        const V: usize,
+        const E: usize,
+        const M: usize,
+    >(
+        &mut self,
+        tracker: &mut Tracker<'_, N, K, C, F>,
+        closer: &mut LoopCloser<V, E, M>,
+    ) -> LoopReport {
+        let camera = *tracker.camera();
+        let report = close_loop(
+            &mut self.map,
+            &camera,
+            &closer.config,
+            &mut closer.state,
+            &mut closer.graph,
+            &mut closer.scratch,
+        );
+        if report.corrected {
+            let map = &self.map;
+            for k in map.keyframes() {
+                let id = k.id;
+                tracker.adjust_keyframe(k.frame, k.world_from_camera, |i| {
+                    let o = map.observation(id, i)?;
+                    map.landmark(o.landmark).map(|l| l.world)
+                });
+            }
+        }
+        report
     }
 
     /// Moves the tracker's keyframes that the last window optimised to their map poses, and

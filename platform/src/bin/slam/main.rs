@@ -142,9 +142,10 @@ struct RunArgs {
     #[arg(long, value_enum, default_value_t = ProfileArg::Full)]
     profile: ProfileArg,
     /// The back end, per keyframe: `off` (the tracker alone), `map` (keyframes share
-    /// landmarks, nothing optimised) or `local-ba` (the map and a local bundle adjustment of
-    /// the newest keyframe's window). Default `local-ba`, or `off` with `--profile embedded`
-    /// (the firmware runs the tracker alone). With the back end, trajectory.txt holds the
+    /// landmarks, nothing optimised), `local-ba` (the map and a local bundle adjustment of
+    /// the newest keyframe's window) or `full` (local BA and loop closing; loops.txt lists
+    /// the loops closed). Default `full`, or `off` with `--profile embedded` (the firmware
+    /// runs the tracker alone). With the back end, trajectory.txt holds the
     /// refined poses, each frame placed by its keyframe's final pose (as ORB-SLAM2 writes it).
     #[arg(long, value_enum)]
     backend: Option<BackendArg>,
@@ -162,6 +163,8 @@ enum BackendArg {
     Map,
     /// The keyframe map and local bundle adjustment.
     LocalBa,
+    /// Local bundle adjustment and loop closing.
+    Full,
 }
 
 /// `--profile`.
@@ -578,10 +581,16 @@ fn run(args: &RunArgs) -> Result<()> {
         backend: match (args.backend, args.profile) {
             (None, ProfileArg::Embedded) | (Some(BackendArg::Off), _) => None,
             (Some(BackendArg::Map), _) => Some(slam_core::backend::BackendMode::MapOnly),
-            (None, ProfileArg::Full) | (Some(BackendArg::LocalBa), _) => {
+            (None, ProfileArg::Full)
+            | (Some(BackendArg::LocalBa), _)
+            | (Some(BackendArg::Full), _) => {
                 Some(slam_core::backend::BackendMode::LocalBundleAdjustment)
             }
         },
+        loop_closing: matches!(
+            (args.backend, args.profile),
+            (None, ProfileArg::Full) | (Some(BackendArg::Full), _)
+        ),
     };
     let summary =
         platform::run::run_dataset(&dataset, &options, &mut |i, _| bar.set_position(i as u64))?;
@@ -631,6 +640,9 @@ fn run(args: &RunArgs) -> Result<()> {
                 "beyond_huber": b.beyond_huber,
                 "rejected_landmarks": b.rejected,
                 "retired_keyframes": b.retired,
+                "loop_searches": b.loop_searches,
+                "loops_closed": b.loops_closed,
+                "slowest_loop_ms": 1e3 * b.slowest_loop_seconds,
                 "ms_per_keyframe": if b.keyframes > 0 { 1e3 * b.seconds / b.keyframes as f64 } else { 0.0 },
             })),
             "dynamic_rejection": {
@@ -667,13 +679,16 @@ fn run(args: &RunArgs) -> Result<()> {
         match &summary.backend {
             Some(b) => {
                 s += &format!(
-                    "back end          {} keyframes, {:.1}% of their points associated, {} local BAs, {:.2} ms per keyframe, {} observations detached, {} keyframes retired\n",
+                    "back end          {} keyframes, {:.1}% of their points associated, {} local BAs, {:.2} ms per keyframe, {} observations detached, {} keyframes retired\nloops             {} closed in {} searches (slowest correction {:.1} ms)\n",
                     b.keyframes,
                     100.0 * b.association_rate(),
                     b.local_ba,
                     if b.keyframes > 0 { 1e3 * b.seconds / b.keyframes as f64 } else { 0.0 },
                     b.detached,
-                    b.retired
+                    b.retired,
+                    b.loops_closed,
+                    b.loop_searches,
+                    1e3 * b.slowest_loop_seconds
                 );
             }
             None => s += "back end          off\n",
