@@ -8,9 +8,12 @@
 //! - `trajectory.txt`: TUM format, world from camera, one row per frame that has a pose (lost
 //!   and initialising frames have none and are not written);
 //! - `keyframes.txt`: the keyframes, same format;
-//! - `stats.csv`: per frame, the state, the counts after each stage and the time of each stage.
+//! - `stats.csv`: per frame, the state, the counts after each stage and the time of each stage;
+//! - `loops.txt`: the loops the back end closed, `t_query t_match` a line (the format
+//!   `slam eval --loops` reads; only the comment line when none was closed).
 //!
-//! The three files are written together or not at all ([`write_outputs`]), and the folder is
+//! With the back end (`slam run --backend`), the trajectory and keyframes are the refined ones
+//! ([`crate::backend`]). The four files are written together or not at all ([`write_outputs`]), and the folder is
 //! checked before the first frame ([`prepare_outputs`]).
 //!
 //! The tracker's world is its first camera. When the dataset has ground truth, the estimate is
@@ -452,7 +455,7 @@ pub fn write_points(summary: &RunSummary, path: &Path) -> Result<PathBuf> {
 }
 
 /// The files a run writes into its output folder.
-pub const RUN_FILES: [&str; 3] = ["trajectory.txt", "keyframes.txt", "stats.csv"];
+pub const RUN_FILES: [&str; 4] = ["trajectory.txt", "keyframes.txt", "stats.csv", "loops.txt"];
 
 /// Checks the output folder of a run before the run ([`crate::output::prepare_dir`]): creates
 /// it, checks that it takes files and that none of [`RUN_FILES`] is a folder.
@@ -464,7 +467,7 @@ pub fn prepare_outputs(out: &Path) -> Result<crate::output::Created> {
 /// they are written to temporary names and renamed together ([`crate::output::Staged`]).
 pub fn write_outputs(summary: &RunSummary, out: &Path) -> Result<Vec<PathBuf>> {
     let created = prepare_outputs(out)?;
-    let [traj, kf, stats] = RUN_FILES.map(|name| out.join(name));
+    let [traj, kf, stats, loops_file] = RUN_FILES.map(|name| out.join(name));
     let mut staged = Staged::new();
     staged.write(&traj, summary.trajectory.to_tum_string().as_bytes())?;
     staged.write(&kf, summary.keyframes.to_tum_string().as_bytes())?;
@@ -511,23 +514,17 @@ pub fn write_outputs(summary: &RunSummary, out: &Path) -> Result<Vec<PathBuf>> {
         );
     }
     staged.write(&stats, csv.as_bytes())?;
-    if summary.backend.is_some() {
-        let mut text = String::from(
-            "# loops closed: t_query t_match (stamps of the querying and the matched keyframe, s)\n",
-        );
-        for (q, m) in &summary.loops {
-            let _ = writeln!(text, "{q:.6} {m:.6}");
-        }
-        staged.write(&out.join(LOOPS_FILE), text.as_bytes())?;
+    let mut text = String::from(
+        "# loops closed: t_query t_match (stamps of the querying and the matched keyframe, s)\n",
+    );
+    for (q, m) in &summary.loops {
+        let _ = writeln!(text, "{q:.6} {m:.6}");
     }
+    staged.write(&loops_file, text.as_bytes())?;
     let files = staged.commit()?;
     created.keep();
     Ok(files)
 }
-
-/// The loops file a run with the back end writes beside the trajectory (the format
-/// `slam eval --loops` reads).
-pub const LOOPS_FILE: &str = "loops.txt";
 
 /// Largest time difference between a frame and its mask, seconds.
 pub const MASK_MAX_DIFFERENCE: f64 = 0.005;

@@ -138,7 +138,7 @@ fn run_and_map_create_output_folders_and_refuse_folders_in_place_of_files() {
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    assert_eq!(names.len(), 3, "{names:?}");
+    assert_eq!(names.len(), platform::run::RUN_FILES.len(), "{names:?}");
 
     // stats.csv is a folder: refused before tracking, and no other file of the run written.
     let out = dir.join("run2");
