@@ -173,8 +173,9 @@ pub struct RunOptions {
     /// The tracker: the host's full one (default), or the firmware's embedded one on frames
     /// scaled to 320x240 ([`crate::profile`]).
     pub profile: Profile,
-    /// The back end (`None`: off, the tracker alone). Default: local bundle adjustment for
-    /// the full profile; off for the embedded one, whose firmware has none.
+    /// The back end (`None`: off, the tracker alone). Default: local bundle adjustment. The
+    /// embedded profile has none (its firmware runs the tracker alone): with it this must be
+    /// `None`, or the run is refused.
     pub backend: Option<BackendMode>,
     /// Close loops when the back end runs (default true).
     pub loop_closing: bool,

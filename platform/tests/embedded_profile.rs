@@ -54,8 +54,10 @@ fn the_embedded_profile_is_the_firmware_tracker_on_halved_frames() {
     let seq = common::room_static(&dir.join("seq"), 40, None);
     let dataset = Dataset::open(&seq).unwrap();
     assert_eq!((dataset.camera.width, dataset.camera.height), (640, 480));
+    // The firmware runs the tracker alone: no back end.
     let options = RunOptions {
         profile: Profile::Embedded,
+        backend: None,
         ..RunOptions::default()
     };
     let summary = run_dataset(&dataset, &options, &mut |_, _| {}).unwrap();
@@ -110,8 +112,10 @@ fn the_embedded_profile_refuses_other_sizes() {
     let dir = common::scratch("embedded-profile-size");
     let seq = common::room_static(&dir.join("seq"), 3, Some((400, 300)));
     let dataset = Dataset::open(&seq).unwrap();
+    // The firmware runs the tracker alone: no back end.
     let options = RunOptions {
         profile: Profile::Embedded,
+        backend: None,
         ..RunOptions::default()
     };
     let e = run_dataset(&dataset, &options, &mut |_, _| {})
