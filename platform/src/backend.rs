@@ -13,7 +13,7 @@ use slam_core::backend::{
     Backend, BackendConfig, BackendMode, BackendReport, BackendScratch, LoopCloser, LoopReport,
 };
 use slam_core::map::keyframe_map::{KeyframeMap, KeyframeRecord, Landmark, MapObservation};
-use slam_core::Pose;
+use slam_core::{FrameOutput, Pose, Tracker};
 
 use crate::pose::isometry_from_pose;
 use crate::run::HOST_MAX_POINTS;
@@ -122,7 +122,7 @@ pub struct RefinedTrajectory {
     /// Latest world_from_camera of each keyframe, by its frame number.
     keyframes: HashMap<u32, Isometry3<f64>>,
     /// The keyframes' stamps, by frame number.
-    keyframe_stamps: Vec<(u32, f64)>,
+    keyframe_stamps: HashMap<u32, f64>,
 }
 
 impl RefinedTrajectory {
@@ -143,7 +143,12 @@ impl RefinedTrajectory {
 
     /// Records that tracker frame `frame`, at `stamp`, became a keyframe.
     pub fn keyframe_made(&mut self, frame: u32, stamp: f64) {
-        self.keyframe_stamps.push((frame, stamp));
+        self.keyframe_stamps.insert(frame, stamp);
+    }
+
+    /// The stamp of the keyframe made from tracker frame `frame`.
+    pub fn keyframe_stamp(&self, frame: u32) -> Option<f64> {
+        self.keyframe_stamps.get(&frame).copied()
     }
 
     /// Takes the poses of the keyframes in `map`.
@@ -245,6 +250,115 @@ impl BackendTally {
             0.0
         } else {
             self.associated as f64 / self.points as f64
+        }
+    }
+}
+
+/// The back end of a run: its mode, and whether loops are closed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BackendChoice {
+    /// What is done per keyframe.
+    pub mode: BackendMode,
+    /// Close loops too (after the local bundle adjustment).
+    pub loop_closing: bool,
+}
+
+/// The back end over one run's frames: it takes each frame after the tracker, and gives the
+/// refined trajectory, its tally and the loops closed at the end.
+pub struct BackendRun<'s, const N: usize> {
+    backend: HostBackend<'s, N>,
+    closer: Option<Box<HostLoopCloser>>,
+    refined: RefinedTrajectory,
+    tally: BackendTally,
+    loops: Vec<(f64, f64)>,
+}
+
+impl<const N: usize> std::fmt::Debug for BackendRun<'_, N> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BackendRun")
+            .field("tally", &self.tally)
+            .field("loops", &self.loops)
+            .finish()
+    }
+}
+
+/// What a run's back end gives at the end.
+#[derive(Debug)]
+pub struct BackendOutcome {
+    /// The refined poses of the posed frames.
+    pub frames: Vec<StampedPose>,
+    /// The refined poses of the keyframes.
+    pub keyframes: Vec<StampedPose>,
+    /// What the back end did.
+    pub tally: BackendTally,
+    /// The loops closed: the stamps of the querying and of the matched keyframe.
+    pub loops: Vec<(f64, f64)>,
+}
+
+impl<'s, const N: usize> BackendRun<'s, N> {
+    /// The back end `choice` asks for, over `storage`.
+    pub fn new(
+        storage: &'s mut HostBackendStorage<N>,
+        choice: BackendChoice,
+    ) -> Result<Self, slam_core::Error> {
+        Ok(Self {
+            backend: storage.backend(backend_config(choice.mode))?,
+            closer: choice.loop_closing.then(Box::default),
+            refined: RefinedTrajectory::default(),
+            tally: BackendTally::default(),
+            loops: Vec::new(),
+        })
+    }
+
+    /// Takes the frame at `stamp` that `tracker` has just processed into `out`: records its
+    /// pose against its keyframe, and when it made a keyframe runs the back end on it (and
+    /// the loop closer).
+    pub fn frame<const K: usize, const C: usize>(
+        &mut self,
+        tracker: &mut Tracker<'_, N, K, C>,
+        out: &FrameOutput,
+        stamp: f64,
+    ) -> Result<(), slam_core::Error> {
+        if let (Some(p), Some(kf)) = (&out.world_from_camera, tracker.newest_keyframe()) {
+            self.refined
+                .frame(stamp, p, kf.frame, &kf.world_from_camera);
+            if out.keyframe {
+                self.refined.keyframe_made(kf.frame, stamp);
+            }
+        }
+        let t = std::time::Instant::now();
+        self.backend.frame_done(tracker);
+        if !out.keyframe {
+            return Ok(());
+        }
+        let r = self.backend.keyframe_made(tracker)?;
+        self.tally.add(&r, t.elapsed().as_secs_f64());
+        if let Some(c) = self.closer.as_deref_mut() {
+            let t = std::time::Instant::now();
+            let lr = self.backend.close_loop(tracker, c);
+            self.tally.add_loop(&lr, t.elapsed().as_secs_f64());
+            let map = self.backend.map();
+            let stamp_of = |id: Option<u32>| self.refined.keyframe_stamp(map.keyframe(id?)?.frame);
+            if let (true, Some(q), Some(m)) = (
+                lr.corrected,
+                stamp_of(lr.query),
+                stamp_of(lr.matched_keyframe),
+            ) {
+                self.loops.push((q, m));
+            }
+        }
+        self.refined.update(self.backend.map());
+        Ok(())
+    }
+
+    /// The refined trajectory, the tally and the loops.
+    pub fn finish(self) -> BackendOutcome {
+        let (frames, keyframes) = self.refined.poses();
+        BackendOutcome {
+            frames,
+            keyframes,
+            tally: self.tally,
+            loops: self.loops,
         }
     }
 }

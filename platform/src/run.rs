@@ -35,9 +35,8 @@ use slam_core::{
     Clock, FrameOutput, PinholeCamera, Tracker, TrackerConfig, TrackerResources, TrackingState,
 };
 
-use crate::backend::{
-    backend_config, BackendTally, HostBackendStorage, HostLoopCloser, RefinedTrajectory,
-};
+pub use crate::backend::BackendChoice;
+use crate::backend::{BackendRun, BackendTally, HostBackendStorage};
 use crate::dataset::{Dataset, Layout};
 use crate::error::{shown, Error, Result};
 use crate::eval::{evaluate, EvalOptions, EvalReport};
@@ -173,12 +172,10 @@ pub struct RunOptions {
     /// The tracker: the host's full one (default), or the firmware's embedded one on frames
     /// scaled to 320x240 ([`crate::profile`]).
     pub profile: Profile,
-    /// The back end (`None`: off, the tracker alone). Default: local bundle adjustment. The
-    /// embedded profile has none (its firmware runs the tracker alone): with it this must be
-    /// `None`, or the run is refused.
-    pub backend: Option<BackendMode>,
-    /// Close loops when the back end runs (default true).
-    pub loop_closing: bool,
+    /// The back end (`None`: off, the tracker alone). Default: local bundle adjustment and
+    /// loop closing. The embedded profile has none (its firmware runs the tracker alone):
+    /// with it this must be `None`, or the run is refused.
+    pub backend: Option<BackendChoice>,
 }
 
 impl Default for RunOptions {
@@ -192,8 +189,10 @@ impl Default for RunOptions {
             cell_memory_frames: None,
             cell_dilation: None,
             profile: Profile::Full,
-            backend: Some(BackendMode::LocalBundleAdjustment),
-            loop_closing: true,
+            backend: Some(BackendChoice {
+                mode: BackendMode::LocalBundleAdjustment,
+                loop_closing: true,
+            }),
         }
     }
 }
@@ -368,19 +367,9 @@ pub fn run_dataset(
     };
     let cfg = options.tracker_config(w, h);
     let tracked = match options.profile {
-        Profile::Full => {
-            let backend = options.backend.map(|mode| BackendChoice {
-                mode,
-                loop_closing: options.loop_closing,
-            });
-            track_frames(camera, cfg, n, source, backend, progress)?
-        }
+        Profile::Full => track_frames(camera, cfg, n, source, options.backend, progress)?,
         Profile::Embedded => {
-            let backend = options.backend.map(|mode| BackendChoice {
-                mode,
-                loop_closing: false,
-            });
-            track_frames_embedded(camera, cfg, n, source, backend, progress)?
+            track_frames_embedded(camera, cfg, n, source, options.backend, progress)?
         }
     };
     let Tracked {
@@ -560,15 +549,6 @@ pub struct Tracked {
     pub loops: Vec<(f64, f64)>,
 }
 
-/// The back end of a run: its mode, and whether loops are closed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct BackendChoice {
-    /// What is done per keyframe.
-    pub mode: BackendMode,
-    /// Close loops too (after the local bundle adjustment).
-    pub loop_closing: bool,
-}
-
 /// Where [`track_frames`] gets its frames.
 pub struct FrameSource<'a> {
     /// The source's name for errors (a folder, a preset and seed).
@@ -636,7 +616,6 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
     backend_choice: Option<BackendChoice>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Tracked> {
-    let backend_mode = backend_choice.map(|b| b.mode);
     let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(cfg.width, cfg.height, &cfg.pyramid)];
     let mut resources: Box<TrackerResources<N, K, C, Vec<u8>>> =
         Box::new(TrackerResources::with_pixels(pixels));
@@ -650,21 +629,14 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
         keep_points,
     } = source;
     let (w, h) = (tracker.config().width, tracker.config().height);
-    let mut storage = backend_mode.map(|_| HostBackendStorage::<N>::new());
-    let mut backend = match (storage.as_mut(), backend_mode) {
-        (Some(s), Some(mode)) => Some(
-            s.backend(backend_config(mode))
+    let mut storage = backend_choice.map(|_| HostBackendStorage::<N>::new());
+    let mut backend = match (storage.as_mut(), backend_choice) {
+        (Some(s), Some(choice)) => Some(
+            BackendRun::new(s, choice)
                 .map_err(|e| Error::data(format!("{}: back end: {e}", source.name)))?,
         ),
         _ => None,
     };
-    let mut closer: Option<Box<HostLoopCloser>> = backend_choice
-        .filter(|b| b.loop_closing)
-        .map(|_| Box::default());
-    let mut loops = Vec::new();
-    let mut stamp_of_frame = std::collections::HashMap::new();
-    let mut refined = RefinedTrajectory::default();
-    let mut tally = BackendTally::default();
     let mut clock = HostClock(Instant::now());
     let mut frames = Vec::with_capacity(n);
     let mut poses = Vec::new();
@@ -699,39 +671,10 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
         }
         .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
         let mut seconds = t0.elapsed().as_secs_f64();
-        if let (Some(p), Some(kf)) = (&out.world_from_camera, tracker.newest_keyframe()) {
-            refined.frame(f.stamp, p, kf.frame, &kf.world_from_camera);
-            if out.keyframe {
-                refined.keyframe_made(kf.frame, f.stamp);
-            }
-        }
         if let Some(b) = backend.as_mut() {
             let t1 = Instant::now();
-            b.frame_done(&tracker);
-            if out.keyframe {
-                let r = b
-                    .keyframe_made(&mut tracker)
-                    .map_err(|e| Error::data(format!("{}: back end: {e}", where_())))?;
-                tally.add(&r, t1.elapsed().as_secs_f64());
-                stamp_of_frame.insert(tracker.frame(), f.stamp);
-                if let Some(c) = closer.as_deref_mut() {
-                    let t2 = Instant::now();
-                    let lr = b.close_loop(&mut tracker, c);
-                    tally.add_loop(&lr, t2.elapsed().as_secs_f64());
-                    if lr.corrected {
-                        let frame_of = |id: Option<u32>| {
-                            let frame = b.map().keyframe(id?)?.frame;
-                            stamp_of_frame.get(&frame).copied()
-                        };
-                        if let (Some(q), Some(m)) =
-                            (frame_of(lr.query), frame_of(lr.matched_keyframe))
-                        {
-                            loops.push((q, m));
-                        }
-                    }
-                }
-                refined.update(b.map());
-            }
+            b.frame(&mut tracker, &out, f.stamp)
+                .map_err(|e| Error::data(format!("{}: back end: {e}", where_())))?;
             seconds += t1.elapsed().as_secs_f64();
         }
         let rejection = f
@@ -772,16 +715,19 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
         });
         progress(i + 1, n);
     }
-    if backend.is_some() {
-        let (frame_poses, keyframe_poses) = refined.poses();
-        poses = frame_poses;
-        kfs = keyframe_poses;
+    let (mut tally, mut loops) = (None, Vec::new());
+    if let Some(b) = backend {
+        let outcome = b.finish();
+        poses = outcome.frames;
+        kfs = outcome.keyframes;
+        tally = Some(outcome.tally);
+        loops = outcome.loops;
     }
     Ok(Tracked {
         frames,
         trajectory: Trajectory::from_poses(poses),
         keyframes: Trajectory::from_poses(kfs),
-        backend: backend.map(|_| tally),
+        backend: tally,
         loops,
     })
 }

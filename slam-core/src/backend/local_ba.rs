@@ -15,7 +15,7 @@ use heapless::Vec;
 
 use crate::geometry::camera::PinholeCamera;
 use crate::geometry::se3::Pose;
-use crate::map::keyframe_map::{KeyframeMap, NO_LANDMARK};
+use crate::map::keyframe_map::{insert_ranked, KeyframeMap, NO_LANDMARK};
 use crate::optim::bundle::{
     BundleConfig, BundleReport, LocalBundle, Observation as BundleObservation, Weights,
 };
@@ -138,7 +138,10 @@ pub fn local_bundle_adjustment<const P: usize, const L: usize, const O: usize>(
     }
     // The landmarks the window sees that another keyframe sees too.
     let stamp = map.next_mark();
-    for &(id, _) in scratch.poses.clone().iter() {
+    for w in 0..scratch.poses.len() {
+        let Some(&(id, _)) = scratch.poses.get(w) else {
+            break;
+        };
         let n = map.keyframe(id).map_or(0, |k| usize::from(k.observations));
         for o in 0..n {
             let Some(slot) = map.observation(id, o).map(|o| o.landmark) else {
@@ -190,7 +193,8 @@ pub fn local_bundle_adjustment<const P: usize, const L: usize, const O: usize>(
                 })
                 .count();
             if shared > 0 {
-                rank(&mut ranked, (id, u16::try_from(shared).unwrap_or(u16::MAX)));
+                let item = (id, u16::try_from(shared).unwrap_or(u16::MAX));
+                insert_ranked(&mut ranked, item, MAX_WINDOW_KEYFRAMES, |a, b| a.1 > b.1);
             }
         }
         for &r in ranked.iter().take(n_fixed) {
@@ -346,16 +350,4 @@ fn write_back<const P: usize, const L: usize, const O: usize>(
             }
         }
     }
-}
-
-/// Inserts `item` into `out` sorted by count (most first), dropping the weakest when full.
-fn rank<const M: usize>(out: &mut Vec<(u32, u16), M>, item: (u32, u16)) {
-    let pos = out.iter().position(|x| item.1 > x.1).unwrap_or(out.len());
-    if pos >= M {
-        return;
-    }
-    if out.is_full() {
-        out.pop();
-    }
-    let _ = out.insert(pos, item);
 }

@@ -30,7 +30,7 @@ use crate::geometry::camera::PinholeCamera;
 use crate::geometry::pnp::{solve_pnp_ransac, PnpConfig};
 use crate::geometry::point::Point2;
 use crate::geometry::se3::Pose;
-use crate::map::keyframe_map::{KeyframeMap, NO_LANDMARK};
+use crate::map::keyframe_map::{insert_ranked, KeyframeMap, NO_LANDMARK};
 use crate::optim::pose_graph::{Edge, PoseGraph, PoseGraphConfig, PoseGraphReport};
 
 /// Most candidates verified per query ([`LoopConfig::candidates`] is clamped to it).
@@ -285,17 +285,7 @@ pub fn close_loop<const V: usize, const E: usize, const M: usize>(
 
     // 1. Candidates by pose that share no landmark with the query.
     let max_angle = cfg.max_angle_deg.to_radians();
-    let stamp = map.next_mark();
-    let mut marks = 0usize;
-    let n_query = map
-        .keyframe(query)
-        .map_or(0, |k| usize::from(k.observations));
-    for i in 0..n_query {
-        let lm = map
-            .observation(query, i)
-            .map_or(NO_LANDMARK, |o| o.landmark);
-        marks += usize::from(map.mark_landmark(lm, stamp));
-    }
+    let (stamp, marks) = map.mark_landmarks_of(query);
     let mut candidates: Vec<(u32, f32), MAX_LOOP_CANDIDATES> = Vec::new();
     let wanted = cfg.candidates.min(MAX_LOOP_CANDIDATES);
     for id in start..=latest_candidate {
@@ -314,16 +304,8 @@ pub fn close_loop<const V: usize, const E: usize, const M: usize>(
             continue;
         }
         report.candidates_found += 1;
-        let pos = candidates
-            .iter()
-            .position(|c| d < c.1)
-            .unwrap_or(candidates.len());
-        if pos < wanted {
-            if candidates.len() >= wanted {
-                candidates.pop();
-            }
-            let _ = candidates.insert(pos, (id, d));
-        }
+        // Nearest first.
+        insert_ranked(&mut candidates, (id, d), wanted, |a, b| a.1 < b.1);
     }
 
     // 2. Verification.
@@ -456,16 +438,7 @@ fn verify<const M: usize>(
     map.covisible(cand, &mut neighbours);
     // The query's landmarks are marked (after `covisible`, which takes its own stamp) and
     // left out of the pool.
-    let query_stamp = map.next_mark();
-    let n_query = map
-        .keyframe(query)
-        .map_or(0, |k| usize::from(k.observations));
-    for i in 0..n_query {
-        let lm = map
-            .observation(query, i)
-            .map_or(NO_LANDMARK, |o| o.landmark);
-        map.mark_landmark(lm, query_stamp);
-    }
+    let (query_stamp, _) = map.mark_landmarks_of(query);
     let pool_stamp = map.next_mark();
     let wanted = cfg.neighbours.min(MAX_LOOP_NEIGHBOURS);
     let others = neighbours
@@ -505,6 +478,9 @@ fn verify<const M: usize>(
         max_distance: cfg.max_descriptor_distance,
         ratio: cfg.ratio,
     };
+    let n_query = map
+        .keyframe(query)
+        .map_or(0, |k| usize::from(k.observations));
     for i in 0..n_query {
         let Some(o) = map.observation(query, i).copied() else {
             continue;

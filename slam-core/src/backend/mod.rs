@@ -279,11 +279,9 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
                 descriptor: mp.descriptor,
                 dynamic_probability: U0F8::ZERO,
             });
-        report.insert = self.map.insert_keyframe(
-            kf.frame,
-            kf.world_from_camera,
-            ExactLen(points, report.points),
-        )?;
+        report.insert = self
+            .map
+            .insert_keyframe(kf.frame, kf.world_from_camera, points)?;
         self.newest_frame = Some(kf.frame);
         if self.cfg.mode == BackendMode::LocalBundleAdjustment {
             let ba = local_bundle_adjustment(
@@ -327,10 +325,8 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
         if report.corrected {
             let map = &self.map;
             for k in map.keyframes() {
-                let id = k.id;
                 tracker.adjust_keyframe(k.frame, k.world_from_camera, |i| {
-                    let o = map.observation(id, i)?;
-                    map.landmark(o.landmark).map(|l| l.world)
+                    point_position(map, k.id, i)
                 });
             }
         }
@@ -352,31 +348,15 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
                 continue;
             };
             let (frame, pose): (u32, Pose) = (k.frame, k.world_from_camera);
-            let map = &self.map;
-            let moved = tracker.adjust_keyframe(frame, pose, |i| {
-                let o = map.observation(id, i)?;
-                map.landmark(o.landmark).map(|l| l.world)
-            });
+            let moved = tracker.adjust_keyframe(frame, pose, |i| point_position(&self.map, id, i));
             adjusted += usize::from(moved);
         }
         adjusted
     }
 }
 
-/// An iterator of a known length (the keyframe's points zipped with their claims and
-/// depths, which have the same length by construction).
-struct ExactLen<I>(I, usize);
-
-impl<I: Iterator> Iterator for ExactLen<I> {
-    type Item = I::Item;
-    fn next(&mut self) -> Option<I::Item> {
-        let item = self.0.next()?;
-        self.1 = self.1.saturating_sub(1);
-        Some(item)
-    }
-    fn size_hint(&self) -> (usize, Option<usize>) {
-        (self.1, Some(self.1))
-    }
+/// The position of keyframe `id`'s point `i`: its landmark's, when it has one.
+fn point_position(map: &KeyframeMap<'_>, id: u32, i: usize) -> Option<[f32; 3]> {
+    let o = map.observation(id, i)?;
+    map.landmark(o.landmark).map(|l| l.world)
 }
-
-impl<I: Iterator> ExactSizeIterator for ExactLen<I> {}

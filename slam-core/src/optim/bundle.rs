@@ -1256,6 +1256,7 @@ mod tests {
     use super::*;
     use crate::geometry::random::XorShift32;
     use crate::geometry::se3::exp_so3;
+    use crate::optim::dense::dense_solve;
     use std::boxed::Box;
     use std::vec::Vec as StdVec;
 
@@ -1459,31 +1460,6 @@ mod tests {
             }
         }
         std::println!("jacobians: worst relative column error {worst:.2e}");
-    }
-
-    /// Solves a dense symmetric system in f64 (Gaussian elimination, partial pivoting).
-    fn dense_solve(mut a: StdVec<StdVec<f64>>, mut b: StdVec<f64>) -> StdVec<f64> {
-        let n = b.len();
-        for c in 0..n {
-            let p = (c..n)
-                .max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))
-                .unwrap();
-            a.swap(c, p);
-            b.swap(c, p);
-            for r in c + 1..n {
-                let f = a[r][c] / a[c][c];
-                for k in c..n {
-                    a[r][k] -= f * a[c][k];
-                }
-                b[r] -= f * b[c];
-            }
-        }
-        let mut x = vec![0f64; n];
-        for r in (0..n).rev() {
-            let s: f64 = (r + 1..n).map(|k| a[r][k] * x[k]).sum();
-            x[r] = (b[r] - s) / a[r][r];
-        }
-        x
     }
 
     #[test]

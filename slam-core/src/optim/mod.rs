@@ -7,6 +7,8 @@
 //!   preconditioned conjugate gradients).
 
 pub mod bundle;
+#[cfg(test)]
+mod dense;
 pub mod pose_graph;
 
 pub use bundle::{

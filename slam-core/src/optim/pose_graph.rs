@@ -750,6 +750,7 @@ mod tests {
     use super::*;
     use crate::geometry::random::XorShift32;
     use crate::geometry::se3::exp_so3;
+    use crate::optim::dense::dense_solve;
     use nalgebra::Vector3;
 
     fn uniform(rng: &mut XorShift32, lo: f32, hi: f32) -> f32 {
@@ -808,31 +809,6 @@ mod tests {
             assert!(g.add_edge(Edge::new(from, to, odo, 100.0, 1000.0)));
         }
         (g, truth)
-    }
-
-    /// Gaussian elimination with partial pivoting in f64.
-    fn dense_solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
-        let n = b.len();
-        for c in 0..n {
-            let p = (c..n)
-                .max_by(|&x, &y| a[x][c].abs().partial_cmp(&a[y][c].abs()).unwrap())
-                .unwrap();
-            a.swap(c, p);
-            b.swap(c, p);
-            for r in c + 1..n {
-                let f = a[r][c] / a[c][c];
-                for k in c..n {
-                    a[r][k] -= f * a[c][k];
-                }
-                b[r] -= f * b[c];
-            }
-        }
-        let mut x = vec![0.0; n];
-        for r in (0..n).rev() {
-            let s: f64 = (r + 1..n).map(|k| a[r][k] * x[k]).sum();
-            x[r] = (b[r] - s) / a[r][r];
-        }
-        x
     }
 
     #[test]

@@ -578,19 +578,19 @@ fn run(args: &RunArgs) -> Result<()> {
             ProfileArg::Full => platform::profile::Profile::Full,
             ProfileArg::Embedded => platform::profile::Profile::Embedded,
         },
-        backend: match (args.backend, args.profile) {
-            (None, ProfileArg::Embedded) | (Some(BackendArg::Off), _) => None,
-            (Some(BackendArg::Map), _) => Some(slam_core::backend::BackendMode::MapOnly),
-            (None, ProfileArg::Full)
-            | (Some(BackendArg::LocalBa), _)
-            | (Some(BackendArg::Full), _) => {
-                Some(slam_core::backend::BackendMode::LocalBundleAdjustment)
+        backend: {
+            use slam_core::backend::BackendMode;
+            let choice =
+                |mode, loop_closing| Some(platform::run::BackendChoice { mode, loop_closing });
+            match (args.backend, args.profile) {
+                (None, ProfileArg::Embedded) | (Some(BackendArg::Off), _) => None,
+                (Some(BackendArg::Map), _) => choice(BackendMode::MapOnly, false),
+                (Some(BackendArg::LocalBa), _) => choice(BackendMode::LocalBundleAdjustment, false),
+                (None, ProfileArg::Full) | (Some(BackendArg::Full), _) => {
+                    choice(BackendMode::LocalBundleAdjustment, true)
+                }
             }
         },
-        loop_closing: matches!(
-            (args.backend, args.profile),
-            (None, ProfileArg::Full) | (Some(BackendArg::Full), _)
-        ),
     };
     let summary =
         platform::run::run_dataset(&dataset, &options, &mut |i, _| bar.set_position(i as u64))?;

@@ -298,7 +298,7 @@ impl<'s> KeyframeMap<'s> {
         };
         o.dynamic_probability = o.dynamic_probability.max(p);
         let lm = o.landmark;
-        if let Some(l) = self.landmark_slot_mut(lm) {
+        if let Some(l) = self.landmark_mut(lm) {
             l.dynamic_probability = l.dynamic_probability.max(p);
         }
         true
@@ -311,15 +311,11 @@ impl<'s> KeyframeMap<'s> {
             .filter(|l| l.is_alive())
     }
 
-    fn landmark_slot_mut(&mut self, slot: u32) -> Option<&mut Landmark> {
+    /// Landmark `slot`, when alive, to change.
+    pub fn landmark_mut(&mut self, slot: u32) -> Option<&mut Landmark> {
         self.landmarks
             .get_mut(usize::try_from(slot).ok()?)
             .filter(|l| l.is_alive())
-    }
-
-    /// Landmark `slot`, when alive, to change.
-    pub fn landmark_mut(&mut self, slot: u32) -> Option<&mut Landmark> {
-        self.landmark_slot_mut(slot)
     }
 
     /// The alive landmarks with their slots.
@@ -347,7 +343,7 @@ impl<'s> KeyframeMap<'s> {
     /// Marks landmark `slot` with `stamp`; returns false when it was already marked with it
     /// or is not alive.
     pub(crate) fn mark_landmark(&mut self, slot: u32, stamp: u32) -> bool {
-        match self.landmark_slot_mut(slot) {
+        match self.landmark_mut(slot) {
             Some(l) if l.mark != stamp => {
                 l.mark = stamp;
                 true
@@ -356,9 +352,22 @@ impl<'s> KeyframeMap<'s> {
         }
     }
 
+    /// Marks every landmark keyframe `id` observes with a new search stamp; returns the stamp
+    /// and how many landmarks it marked.
+    pub(crate) fn mark_landmarks_of(&mut self, id: u32) -> (u32, usize) {
+        let stamp = self.next_mark();
+        let n = self.keyframe(id).map_or(0, |k| usize::from(k.observations));
+        let mut marked = 0;
+        for i in 0..n {
+            let lm = self.observation(id, i).map_or(NO_LANDMARK, |o| o.landmark);
+            marked += usize::from(self.mark_landmark(lm, stamp));
+        }
+        (stamp, marked)
+    }
+
     /// Sets landmark `slot`'s scratch index.
     pub(crate) fn set_scratch(&mut self, slot: u32, value: u32) {
-        if let Some(l) = self.landmark_slot_mut(slot) {
+        if let Some(l) = self.landmark_mut(slot) {
             l.scratch = value;
         }
     }
@@ -408,7 +417,7 @@ impl<'s> KeyframeMap<'s> {
         let obs_len = self.observations.len();
         for p in points {
             let joined = match p.landmark {
-                Some(lm) => match self.landmark_slot_mut(lm) {
+                Some(lm) => match self.landmark_mut(lm) {
                     Some(l) if l.last_keyframe != id => {
                         l.observations = l.observations.saturating_add(1);
                         l.last_keyframe = id;
@@ -504,7 +513,7 @@ impl<'s> KeyframeMap<'s> {
 
     /// Removes one observation from landmark `lm`, freeing it when it was the last.
     fn release_landmark(&mut self, lm: u32) {
-        let Some(l) = self.landmark_slot_mut(lm) else {
+        let Some(l) = self.landmark_mut(lm) else {
             return;
         };
         l.observations -= 1;
@@ -603,7 +612,7 @@ impl<'s> KeyframeMap<'s> {
                 self.release_landmark(drop);
                 let to = if sees_keep { NO_LANDMARK } else { keep };
                 if !sees_keep {
-                    if let Some(l) = self.landmark_slot_mut(keep) {
+                    if let Some(l) = self.landmark_mut(keep) {
                         l.observations = l.observations.saturating_add(1);
                         l.last_keyframe = l.last_keyframe.max(id);
                     }
@@ -620,7 +629,7 @@ impl<'s> KeyframeMap<'s> {
 
     /// Counts the rejection of a landmark by the commit rule and marks it.
     pub fn reject(&mut self, slot: u32) -> bool {
-        match self.landmark_slot_mut(slot) {
+        match self.landmark_mut(slot) {
             Some(l) if !l.rejected => {
                 l.rejected = true;
                 self.stats.rejected = self.stats.rejected.saturating_add(1);
@@ -677,20 +686,7 @@ impl<'s> KeyframeMap<'s> {
         if !self.contains(id) {
             return 0;
         }
-        let stamp = self.next_mark();
-        let lms: Option<(u64, u64)> = self
-            .keyframe(id)
-            .map(|k| (k.first_observation, u64::from(k.observations)));
-        let len = self.observations.len();
-        if let Some((first, n)) = lms {
-            for a in first..first + n {
-                let lm = self
-                    .observations
-                    .get(ring_slot(a, len))
-                    .map_or(NO_LANDMARK, |o| o.landmark);
-                self.mark_landmark(lm, stamp);
-            }
-        }
+        let (stamp, _) = self.mark_landmarks_of(id);
         let mut found = 0;
         let (oldest, count) = (self.oldest, self.next_id.wrapping_sub(self.oldest));
         for i in 0..count {
@@ -707,24 +703,32 @@ impl<'s> KeyframeMap<'s> {
             }
             found += 1;
             let c = u16::try_from(shared).unwrap_or(u16::MAX);
-            insert_ranked(out, (other, c));
+            // Most shared first, then the newer keyframe.
+            insert_ranked(out, (other, c), M, |a, b| {
+                a.1 > b.1 || (a.1 == b.1 && a.0 > b.0)
+            });
         }
         found
     }
 }
 
-/// Inserts `item` into `out`, kept sorted by count (descending, then newer id first),
-/// dropping the weakest when full.
-fn insert_ranked<const M: usize>(out: &mut heapless::Vec<(u32, u16), M>, item: (u32, u16)) {
-    let better = |a: &(u32, u16), b: &(u32, u16)| a.1 > b.1 || (a.1 == b.1 && a.0 > b.0);
+/// Inserts `item` into `out`, kept in order with the best first (`better(a, b)`: `a` goes
+/// before `b`), keeping at most `limit` items (and at most `M`): the weakest is dropped.
+pub(crate) fn insert_ranked<T, const M: usize>(
+    out: &mut heapless::Vec<T, M>,
+    item: T,
+    limit: usize,
+    better: impl Fn(&T, &T) -> bool,
+) {
+    let limit = limit.min(M);
     let pos = out
         .iter()
         .position(|x| better(&item, x))
         .unwrap_or(out.len());
-    if pos >= M {
+    if pos >= limit {
         return;
     }
-    if out.is_full() {
+    if out.len() >= limit {
         out.pop();
     }
     // Room was made above.

@@ -928,6 +928,7 @@ pub fn load(map: &mut KeyframeMap<'_>, bytes: &[u8]) -> Result<LoadReport, MapFi
 
 #[cfg(test)]
 mod tests {
+    use super::super::tests::{storage, Storage};
     use super::super::NewObservation;
     use super::*;
     use crate::map::file::crc32;
@@ -935,20 +936,6 @@ mod tests {
     use std::string::String;
     use std::vec;
     use std::vec::Vec;
-
-    struct Storage {
-        k: Vec<KeyframeRecord>,
-        l: Vec<Landmark>,
-        o: Vec<MapObservation>,
-    }
-
-    fn storage(k: usize, l: usize, o: usize) -> Storage {
-        Storage {
-            k: vec![KeyframeRecord::EMPTY; k],
-            l: vec![Landmark::EMPTY; l],
-            o: vec![MapObservation::EMPTY; o],
-        }
-    }
 
     fn point(landmark: Option<u32>, k: usize, i: usize) -> NewObservation {
         let x = (k * 100 + i) as f32;

@@ -4,13 +4,15 @@ use super::*;
 use std::vec;
 use std::vec::Vec as StdVec;
 
-struct Storage {
-    k: StdVec<KeyframeRecord>,
-    l: StdVec<Landmark>,
-    o: StdVec<MapObservation>,
+/// Storage of a map in the tests: keyframes, landmarks, observations.
+pub(super) struct Storage {
+    pub(super) k: StdVec<KeyframeRecord>,
+    pub(super) l: StdVec<Landmark>,
+    pub(super) o: StdVec<MapObservation>,
 }
 
-fn storage(k: usize, l: usize, o: usize) -> Storage {
+/// Storage for `k` keyframes, `l` landmarks and `o` observations.
+pub(super) fn storage(k: usize, l: usize, o: usize) -> Storage {
     Storage {
         k: vec![KeyframeRecord::EMPTY; k],
         l: vec![Landmark::EMPTY; l],
