@@ -3,7 +3,8 @@
 //!
 //! ```text
 //!   newest keyframe (the query)
-//!     --> candidates: keyframes at least `min_separation_keyframes` older, whose pose is within
+//!     --> candidates: keyframes at least `min_separation_keyframes` and
+//!         `min_separation_frames` older, whose pose is within
 //!         `max_distance_m` and `max_angle_deg` of the query's (the drift is small against
 //!         these radii), that share no landmark with it, the nearest `candidates`
 //!     --> verification: the query's landmark descriptors matched (distance and ratio tests)
@@ -50,6 +51,11 @@ pub const MAX_COVISIBILITY_EDGES_PER_KEYFRAME: usize = 8;
 pub struct LoopConfig {
     /// A candidate's id is at most the query's minus this. Default 30 keyframes.
     pub min_separation_keyframes: u32,
+    /// A candidate was made at least this many tracker frames before the query. Default 300
+    /// (10 s at 30 frames/s, the gap `slam eval --loops` asks of a revisit): a return within
+    /// seconds is the local bundle adjustment's to join. On corridor-fast seed 2 (300
+    /// frames, 128 keyframes) a closure 2.6 s back raised ATE from 2.81 to 7.28 cm.
+    pub min_separation_frames: u32,
     /// A candidate's position is within this of the query's, metres. Default 1.0.
     pub max_distance_m: f32,
     /// A candidate's orientation is within this of the query's, degrees. Default 40.
@@ -99,6 +105,7 @@ impl Default for LoopConfig {
     fn default() -> Self {
         Self {
             min_separation_keyframes: 30,
+            min_separation_frames: 300,
             max_distance_m: 1.0,
             max_angle_deg: 40.0,
             candidates: 3,
@@ -268,9 +275,10 @@ pub fn close_loop<const V: usize, const E: usize, const M: usize>(
         }
     }
     state.searches = state.searches.saturating_add(1);
-    let (Some(oldest), Some(query_pose)) =
-        (map.oldest_id(), map.newest().map(|k| k.world_from_camera))
-    else {
+    let (Some(oldest), Some((query_pose, query_frame))) = (
+        map.oldest_id(),
+        map.newest().map(|k| (k.world_from_camera, k.frame)),
+    ) else {
         return report;
     };
     let Some(latest_candidate) = query.checked_sub(cfg.min_separation_keyframes) else {
@@ -292,6 +300,9 @@ pub fn close_loop<const V: usize, const E: usize, const M: usize>(
         let Some(k) = map.keyframe(id) else {
             continue;
         };
+        if query_frame.saturating_sub(k.frame) < cfg.min_separation_frames {
+            continue;
+        }
         let (d, r) = pose_gap(&k.world_from_camera, &query_pose);
         if !(d <= cfg.max_distance_m && r <= max_angle) {
             continue;
@@ -746,7 +757,8 @@ mod tests {
                     },
                 ));
             }
-            let frame = u32::try_from(i).unwrap();
+            // A keyframe every 10 tracker frames.
+            let frame = u32::try_from(10 * i).unwrap();
             let r = map
                 .insert_keyframe(frame, t_est, visible.iter().map(|v| v.1))
                 .unwrap();
