@@ -16,6 +16,7 @@ use slam_core::map::keyframe_map::{KeyframeMap, KeyframeRecord, Landmark, MapObs
 use slam_core::{FrameOutput, Pose, Tracker};
 
 use crate::pose::isometry_from_pose;
+use crate::run::boxed;
 use crate::run::HOST_MAX_POINTS;
 use crate::trajectory::StampedPose;
 
@@ -69,21 +70,16 @@ impl<const N: usize> std::fmt::Debug for HostBackendStorage<N> {
     }
 }
 
-impl<const N: usize> Default for HostBackendStorage<N> {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
 impl<const N: usize> HostBackendStorage<N> {
-    /// Storage for the host's capacities.
-    pub fn new() -> Self {
-        Self {
+    /// Storage for the host's capacities, the scratch built on a thread with the stack it
+    /// needs; fails only when no such thread can be started.
+    pub fn new() -> crate::Result<Self> {
+        Ok(Self {
             keyframes: vec![KeyframeRecord::EMPTY; HOST_MAP_KEYFRAMES],
             landmarks: vec![Landmark::EMPTY; HOST_MAP_LANDMARKS],
             observations: vec![MapObservation::EMPTY; HOST_MAP_OBSERVATIONS],
-            scratch: Box::default(),
-        }
+            scratch: boxed(HostBackendScratch::<N>::new)?,
+        })
     }
 
     /// Bytes of the storage.
@@ -300,10 +296,16 @@ impl<'s, const N: usize> BackendRun<'s, N> {
     pub fn new(
         storage: &'s mut HostBackendStorage<N>,
         choice: BackendChoice,
-    ) -> Result<Self, slam_core::Error> {
+    ) -> crate::Result<Self> {
+        let closer = match choice.loop_closing {
+            true => Some(boxed(HostLoopCloser::new)?),
+            false => None,
+        };
         Ok(Self {
-            backend: storage.backend(backend_config(choice.mode))?,
-            closer: choice.loop_closing.then(Box::default),
+            backend: storage
+                .backend(backend_config(choice.mode))
+                .map_err(|e| crate::Error::data(e.to_string()))?,
+            closer,
             refined: RefinedTrajectory::default(),
             tally: BackendTally::default(),
             loops: Vec::new(),

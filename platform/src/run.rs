@@ -606,6 +606,26 @@ pub fn track_frames_embedded(
     )
 }
 
+/// `make()` in a `Box`, made on a thread of its own whose stack holds it: without
+/// optimisation `Box::new(make())` builds the value on the caller's stack first, and the host
+/// tracker's resources (`N = 1000, K = 8`), the back end's scratch (597 KB) and its loop closer
+/// (510 KB) overflowed a test thread's 2 MiB in a debug build.
+pub(crate) fn boxed<T: Send + 'static>(
+    make: impl FnOnce() -> T + Send + 'static,
+) -> Result<Box<T>> {
+    let stack = 4 * std::mem::size_of::<T>() + (1 << 20);
+    std::thread::Builder::new()
+        .stack_size(stack)
+        .spawn(move || Box::new(make()))
+        .map_err(|e| {
+            Error::data(format!(
+                "cannot start a thread of {stack} bytes of stack: {e}"
+            ))
+        })?
+        .join()
+        .map_err(|_| Error::data("the thread building the resources failed".to_string()))
+}
+
 /// [`track_frames`] with a tracker of capacities `N, K, C` that copies its frames in: its
 /// resources (pixel storage on the heap), then the frame loop.
 fn track_with<const N: usize, const K: usize, const C: usize>(
@@ -618,7 +638,7 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
 ) -> Result<Tracked> {
     let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(cfg.width, cfg.height, &cfg.pyramid)];
     let mut resources: Box<TrackerResources<N, K, C, Vec<u8>>> =
-        Box::new(TrackerResources::with_pixels(pixels));
+        boxed(move || TrackerResources::with_pixels(pixels))?;
     let mut tracker: Tracker<'_, N, K, C, Copied> = Tracker::new(&mut resources, cfg, camera)
         .map_err(|e| Error::data(format!("{}: {e}", source.name)))?;
     let FrameSource {
@@ -629,7 +649,9 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
         keep_points,
     } = source;
     let (w, h) = (tracker.config().width, tracker.config().height);
-    let mut storage = backend_choice.map(|_| HostBackendStorage::<N>::new());
+    let mut storage = backend_choice
+        .map(|_| HostBackendStorage::<N>::new())
+        .transpose()?;
     let mut backend = match (storage.as_mut(), backend_choice) {
         (Some(s), Some(choice)) => Some(
             BackendRun::new(s, choice)

@@ -13,7 +13,7 @@
 //! dynamic-point rejection's scores into the newest keyframe's observations) and
 //! [`Backend::keyframe_made`] after a frame that made a keyframe.
 //!
-//! - [`associate`]: the new keyframe's points find their landmarks.
+//! - [`associate`](mod@associate): the new keyframe's points find their landmarks.
 //! - [`local_ba`]: the window, the problem, the write-back.
 //! - [`loop_closing`]: loop detection by pose, verification by descriptors and PnP, correction
 //!   by a pose graph, fusion of the re-found landmarks ([`close_loop`]).
