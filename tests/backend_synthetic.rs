@@ -4,7 +4,7 @@
 //! least), and the run's keyframes share landmarks.
 
 use slam::platform::image::to_gray;
-use slam::platform::run::{track_frames, BackendChoice, FrameSource, HostFrame, Tracked};
+use slam::platform::run::{track_frames, BackendChoice, FrameSource, HostFrame, MapFiles, Tracked};
 use slam::platform::synth::scene::Scene;
 use slam::platform::synth::{Scratch, Synthesizer};
 use slam::slam_core::backend::BackendMode;
@@ -61,6 +61,7 @@ fn the_back_end_refines_room_static() {
             place: &place,
             mask_prior: false,
             keep_points: false,
+            first_index: 0,
         };
         track_frames(
             camera,
@@ -68,6 +69,7 @@ fn the_back_end_refines_room_static() {
             frames,
             source,
             backend,
+            &MapFiles::default(),
             &mut |_, _| {},
         )
         .expect("run")

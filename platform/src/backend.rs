@@ -7,13 +7,15 @@
 //! final ones. A keyframe the map has retired keeps the last pose it had there.
 
 use std::collections::HashMap;
+use std::path::{Path, PathBuf};
 
 use nalgebra::Isometry3;
 use slam_core::backend::{
     Backend, BackendConfig, BackendMode, BackendReport, BackendScratch, LoopCloser, LoopReport,
+    MapRelocaliseReport,
 };
 use slam_core::map::keyframe_map::{KeyframeMap, KeyframeRecord, Landmark, MapObservation};
-use slam_core::{FrameOutput, Pose, Tracker};
+use slam_core::{FrameOutput, Pose, Tracker, TrackingState};
 
 use crate::pose::isometry_from_pose;
 use crate::run::boxed;
@@ -210,6 +212,23 @@ pub struct BackendTally {
     pub loops_closed: usize,
     /// Seconds of the slowest loop correction (search, verification, pose graph, fusion).
     pub slowest_loop_seconds: f64,
+    /// The relocalisation into a loaded map (`None` without `--load-map`).
+    pub map_relocalisation: Option<MapRelocalisation>,
+}
+
+/// How a run with a loaded map found its place in it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct MapRelocalisation {
+    /// Keyframes, landmarks and observations loaded.
+    pub loaded: (usize, usize, usize),
+    /// Attempts made (one per frame that made a first keyframe).
+    pub attempts: usize,
+    /// The stamp of the frame that relocalised (`None`: never, and nothing was posed).
+    pub stamp: Option<f64>,
+    /// The last attempt's report (the successful one when there was one).
+    pub last: MapRelocaliseReport,
+    /// Seconds of all attempts.
+    pub seconds: f64,
 }
 
 impl BackendTally {
@@ -259,6 +278,16 @@ pub struct BackendChoice {
     pub loop_closing: bool,
 }
 
+/// The map files of a run (`slam run --load-map`, `--save-map`).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct MapFiles {
+    /// Start from this saved map: the run relocalises in it, and poses no frame until it has,
+    /// then writes its poses in the map's world frame.
+    pub load: Option<PathBuf>,
+    /// Save the map here at the end of the run.
+    pub save: Option<PathBuf>,
+}
+
 /// The back end over one run's frames: it takes each frame after the tracker, and gives the
 /// refined trajectory, its tally and the loops closed at the end.
 pub struct BackendRun<'s, const N: usize> {
@@ -267,6 +296,10 @@ pub struct BackendRun<'s, const N: usize> {
     refined: RefinedTrajectory,
     tally: BackendTally,
     loops: Vec<(f64, f64)>,
+    /// Whether loops are closed (a loaded map needs the closer's scratch without it).
+    loop_closing: bool,
+    /// Waiting to relocalise in a loaded map: no frame is posed until then.
+    anchoring: bool,
 }
 
 impl<const N: usize> std::fmt::Debug for BackendRun<'_, N> {
@@ -309,18 +342,119 @@ impl<'s, const N: usize> BackendRun<'s, N> {
             refined: RefinedTrajectory::default(),
             tally: BackendTally::default(),
             loops: Vec::new(),
+            loop_closing: choice.loop_closing,
+            anchoring: false,
         })
+    }
+
+    /// Loads the map saved in `path` and numbers `tracker`'s frames after its keyframes'; the
+    /// run then poses no frame until it has relocalised in the map. Call it before the first
+    /// frame. Errors name the file and what was wrong with it.
+    pub fn load_map<const K: usize, const C: usize>(
+        &mut self,
+        path: &Path,
+        tracker: &mut Tracker<'_, N, K, C>,
+    ) -> crate::Result<()> {
+        let bytes = std::fs::read(path).map_err(|e| crate::Error::io(path, e))?;
+        let report = self.backend.load_map(&bytes).map_err(|e| {
+            crate::Error::data(format!(
+                "{}: not a map this build can load ({} bytes): {e}",
+                path.display(),
+                bytes.len()
+            ))
+        })?;
+        let latest = self.backend.latest_frame().ok_or_else(|| {
+            crate::Error::data(format!(
+                "{}: the map holds no keyframe, so there is nothing to relocalise in",
+                path.display()
+            ))
+        })?;
+        if !tracker.continue_numbering_after(latest) {
+            return Err(crate::Error::data(format!(
+                "{}: the map must be loaded before the first frame",
+                path.display()
+            )));
+        }
+        if self.closer.is_none() {
+            self.closer = Some(boxed(HostLoopCloser::new)?);
+        }
+        self.anchoring = true;
+        self.tally.map_relocalisation = Some(MapRelocalisation {
+            loaded: (report.keyframes, report.landmarks, report.observations),
+            ..MapRelocalisation::default()
+        });
+        Ok(())
+    }
+
+    /// Saves the map to `path`. Errors name the file.
+    pub fn save_map(&self, path: &Path) -> crate::Result<()> {
+        let mut buf = vec![0u8; self.backend.saved_map_bytes()];
+        let n = self.backend.save_map(&mut buf).map_err(|e| {
+            crate::Error::data(format!(
+                "{}: the map could not be saved: {e}",
+                path.display()
+            ))
+        })?;
+        buf.truncate(n);
+        std::fs::write(path, &buf).map_err(|e| crate::Error::io(path, e))
+    }
+
+    /// While anchoring in a loaded map: tries to relocalise the keyframe `tracker` has just
+    /// made (true on success, everything of the tracker then in the map's world), or resets
+    /// the tracker so that the next frame tries again.
+    fn anchor<const K: usize, const C: usize>(
+        &mut self,
+        tracker: &mut Tracker<'_, N, K, C>,
+        out: &mut FrameOutput,
+        stamp: f64,
+    ) -> bool {
+        let t = std::time::Instant::now();
+        let report = match (out.keyframe, self.closer.as_deref_mut()) {
+            (true, Some(closer)) => Some(self.backend.relocalise_in_map(tracker, closer)),
+            _ => None,
+        };
+        let seconds = t.elapsed().as_secs_f64();
+        if let (Some(r), Some(m)) = (&report, self.tally.map_relocalisation.as_mut()) {
+            m.attempts += 1;
+            m.last = *r;
+            m.seconds += seconds;
+        }
+        let found = report.and_then(|r| r.world_from_camera);
+        match (found, tracker.newest_keyframe()) {
+            (Some(_), Some(kf)) => {
+                // The frame made the keyframe: its pose is the keyframe's, now in the map.
+                out.world_from_camera = Some(kf.world_from_camera);
+                out.state = TrackingState::Relocalised;
+                if let Some(m) = self.tally.map_relocalisation.as_mut() {
+                    m.stamp = Some(stamp);
+                }
+                self.anchoring = false;
+                true
+            }
+            _ => {
+                tracker.reset();
+                out.world_from_camera = None;
+                out.state = TrackingState::Initialising;
+                out.keyframe = false;
+                false
+            }
+        }
     }
 
     /// Takes the frame at `stamp` that `tracker` has just processed into `out`: records its
     /// pose against its keyframe, and when it made a keyframe runs the back end on it (and
-    /// the loop closer).
+    /// the loop closer). With a loaded map, until the run has relocalised in it, each frame
+    /// is an attempt and `out` is changed to say whether it gave a pose (in the map's frame)
+    /// or none.
     pub fn frame<const K: usize, const C: usize>(
         &mut self,
         tracker: &mut Tracker<'_, N, K, C>,
-        out: &FrameOutput,
+        out: &mut FrameOutput,
         stamp: f64,
     ) -> Result<(), slam_core::Error> {
+        if self.anchoring && !self.anchor(tracker, out, stamp) {
+            return Ok(());
+        }
         if let (Some(p), Some(kf)) = (&out.world_from_camera, tracker.newest_keyframe()) {
             self.refined
                 .frame(stamp, p, kf.frame, &kf.world_from_camera);
@@ -335,7 +469,7 @@ impl<'s, const N: usize> BackendRun<'s, N> {
         }
         let r = self.backend.keyframe_made(tracker)?;
         self.tally.add(&r, t.elapsed().as_secs_f64());
-        if let Some(c) = self.closer.as_deref_mut() {
+        if let Some(c) = self.closer.as_deref_mut().filter(|_| self.loop_closing) {
             let t = std::time::Instant::now();
             let lr = self.backend.close_loop(tracker, c);
             self.tally.add_loop(&lr, t.elapsed().as_secs_f64());

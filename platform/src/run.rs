@@ -35,7 +35,7 @@ use slam_core::{
     Clock, FrameOutput, PinholeCamera, Tracker, TrackerConfig, TrackerResources, TrackingState,
 };
 
-pub use crate::backend::BackendChoice;
+pub use crate::backend::{BackendChoice, MapFiles};
 use crate::backend::{BackendRun, BackendTally, HostBackendStorage};
 use crate::dataset::{Dataset, Layout};
 use crate::error::{shown, Error, Result};
@@ -150,7 +150,7 @@ pub fn total_rejection(frames: &[FrameRecord]) -> Option<RejectionTally> {
 }
 
 /// How `slam run` tracks.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct RunOptions {
     /// Process at most this many frames.
     pub max_frames: Option<usize>,
@@ -176,6 +176,10 @@ pub struct RunOptions {
     /// loop closing. The embedded profile has none (its firmware runs the tracker alone):
     /// with it this must be `None`, or the run is refused.
     pub backend: Option<BackendChoice>,
+    /// The map to start from and where to save the map (both need the back end).
+    pub maps: MapFiles,
+    /// The dataset frame the run starts at (default 0); `max_frames` counts from it.
+    pub first_frame: usize,
 }
 
 impl Default for RunOptions {
@@ -193,6 +197,8 @@ impl Default for RunOptions {
                 mode: BackendMode::LocalBundleAdjustment,
                 loop_closing: true,
             }),
+            maps: MapFiles::default(),
+            first_frame: 0,
         }
     }
 }
@@ -298,7 +304,30 @@ pub fn run_dataset(
     let camera = PinholeCamera::new(cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
     let (w, h) = (cam.width as usize, cam.height as usize);
     let (full_w, full_h) = (w * factor, h * factor);
-    let n = max_frames.unwrap_or(usize::MAX).min(dataset.len());
+    let first = options.first_frame;
+    if first >= dataset.len() {
+        return Err(Error::data(format!(
+            "{}: --first-frame {first} is past the last frame (the dataset has {} frames, \
+             numbered from 0)",
+            dataset.root.display(),
+            dataset.len()
+        )));
+    }
+    if options.backend.is_none() {
+        for (flag, file) in [
+            ("--load-map", &options.maps.load),
+            ("--save-map", &options.maps.save),
+        ] {
+            if let Some(f) = file {
+                return Err(Error::data(format!(
+                    "{}: {flag} needs the back end's keyframe map; it is off (--backend off or \
+                     --profile embedded)",
+                    f.display()
+                )));
+            }
+        }
+    }
+    let n = max_frames.unwrap_or(usize::MAX).min(dataset.len() - first);
     let mut depth_mm: Vec<u16> = Vec::new();
     let masks = MaskList::open(&dataset.root)?;
     if options.mask_prior && masks.is_none() {
@@ -310,7 +339,7 @@ pub fn run_dataset(
     }
     let mut load = |i: usize| -> Result<HostFrame> {
         // Sizes are checked there: image as the camera, depth as the image.
-        let f = dataset.load_frame(i, true)?;
+        let f = dataset.load_frame(first + i, true)?;
         let depth = match &f.depth {
             Some(d) => {
                 crate::mapping::depth_mm(d, &mut depth_mm);
@@ -355,8 +384,13 @@ pub fn run_dataset(
             mask: mask.map(|m| halve_mask(&m, full_w, full_h)),
         })
     };
-    let place =
-        |i: usize, stamp: f64| format!("{} frame {i} (t = {stamp:.6})", shown(&dataset.root));
+    let place = |i: usize, stamp: f64| {
+        format!(
+            "{} frame {} (t = {stamp:.6})",
+            shown(&dataset.root),
+            first + i
+        )
+    };
     let name = shown(&dataset.root).to_string();
     let source = FrameSource {
         name: &name,
@@ -364,10 +398,19 @@ pub fn run_dataset(
         place: &place,
         mask_prior: options.mask_prior,
         keep_points: options.keep_points,
+        first_index: first,
     };
     let cfg = options.tracker_config(w, h);
     let tracked = match options.profile {
-        Profile::Full => track_frames(camera, cfg, n, source, options.backend, progress)?,
+        Profile::Full => track_frames(
+            camera,
+            cfg,
+            n,
+            source,
+            options.backend,
+            &options.maps,
+            progress,
+        )?,
         Profile::Embedded => {
             track_frames_embedded(camera, cfg, n, source, options.backend, progress)?
         }
@@ -561,21 +604,25 @@ pub struct FrameSource<'a> {
     pub mask_prior: bool,
     /// Keep the rejection's record of every frame ([`FrameRecord::points`]).
     pub keep_points: bool,
+    /// The index of load(0) in its dataset ([`FrameRecord::index`] is `first_index + i`).
+    pub first_index: usize,
 }
 
 /// Runs the host tracker (configured by `cfg`, whose size the frames must have) over `n`
-/// frames of `source`, with the back end in `backend` mode (`None`: off), calling
-/// `progress(i + 1, n)` after each.
+/// frames of `source`, with the back end in `backend` mode (`None`: off) starting from and
+/// saving the map files `maps` (which need the back end), calling `progress(i + 1, n)` after
+/// each.
 pub fn track_frames(
     camera: PinholeCamera,
     cfg: TrackerConfig,
     n: usize,
     source: FrameSource<'_>,
     backend: Option<BackendChoice>,
+    maps: &MapFiles,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Tracked> {
     track_with::<HOST_MAX_POINTS, HOST_KEYFRAMES, HOST_CANDIDATES>(
-        camera, cfg, n, source, backend, progress,
+        camera, cfg, n, source, backend, maps, progress,
     )
 }
 
@@ -602,7 +649,13 @@ pub fn track_frames_embedded(
         )));
     }
     track_with::<EMBEDDED_MAX_POINTS, EMBEDDED_KEYFRAMES, EMBEDDED_CANDIDATES>(
-        camera, cfg, n, source, None, progress,
+        camera,
+        cfg,
+        n,
+        source,
+        None,
+        &MapFiles::default(),
+        progress,
     )
 }
 
@@ -634,6 +687,7 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
     n: usize,
     source: FrameSource<'_>,
     backend_choice: Option<BackendChoice>,
+    maps: &MapFiles,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Tracked> {
     let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(cfg.width, cfg.height, &cfg.pyramid)];
@@ -647,6 +701,7 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
         place,
         mask_prior,
         keep_points,
+        first_index,
     } = source;
     let (w, h) = (tracker.config().width, tracker.config().height);
     let mut storage = backend_choice
@@ -659,6 +714,16 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
         ),
         _ => None,
     };
+    match (backend.as_mut(), &maps.load, &maps.save) {
+        (Some(b), Some(path), _) => b.load_map(path, &mut tracker)?,
+        (None, Some(path), _) | (None, None, Some(path)) => {
+            return Err(Error::data(format!(
+                "{}: the map files need the back end, which is off",
+                path.display()
+            )))
+        }
+        _ => {}
+    }
     let mut clock = HostClock(Instant::now());
     let mut frames = Vec::with_capacity(n);
     let mut poses = Vec::new();
@@ -687,7 +752,7 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
         };
         let frame = Frame::new(img, depth);
         let t0 = Instant::now();
-        let out = match mask.as_ref().filter(|_| mask_prior) {
+        let mut out = match mask.as_ref().filter(|_| mask_prior) {
             Some(prior) => tracker.process_with_prior(&frame, prior, &mut clock),
             None => tracker.process(&frame, &mut clock),
         }
@@ -695,7 +760,7 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
         let mut seconds = t0.elapsed().as_secs_f64();
         if let Some(b) = backend.as_mut() {
             let t1 = Instant::now();
-            b.frame(&mut tracker, &out, f.stamp)
+            b.frame(&mut tracker, &mut out, f.stamp)
                 .map_err(|e| Error::data(format!("{}: back end: {e}", where_())))?;
             seconds += t1.elapsed().as_secs_f64();
         }
@@ -728,7 +793,7 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
             poses.push(pose);
         }
         frames.push(FrameRecord {
-            index: i,
+            index: first_index + i,
             stamp: f.stamp,
             output: out,
             seconds,
@@ -739,6 +804,9 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
     }
     let (mut tally, mut loops) = (None, Vec::new());
     if let Some(b) = backend {
+        if let Some(path) = &maps.save {
+            b.save_map(path)?;
+        }
         let outcome = b.finish();
         poses = outcome.frames;
         kfs = outcome.keyframes;

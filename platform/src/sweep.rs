@@ -21,7 +21,7 @@ use slam_core::{PinholeCamera, TrackerConfig, TrackingState};
 use crate::error::{Error, Result};
 use crate::eval::{ate, increments, AteOptions, IncrementOptions, Stats};
 use crate::image::to_gray;
-use crate::run::{track_frames, FrameRecord, FrameSource, HostFrame};
+use crate::run::{track_frames, FrameRecord, FrameSource, HostFrame, MapFiles};
 use crate::synth::scene::Scene;
 use crate::synth::{Scratch, Synthesizer};
 use crate::trajectory::{StampedPose, Trajectory};
@@ -183,8 +183,17 @@ pub fn run_case(case: &SweepCase, cfg: &TrackerConfig) -> Result<CaseResult> {
         place: &place,
         mask_prior: false,
         keep_points: false,
+        first_index: 0,
     };
-    let tracked = track_frames(camera, cfg, indices.len(), source, None, &mut |_, _| {})?;
+    let tracked = track_frames(
+        camera,
+        cfg,
+        indices.len(),
+        source,
+        None,
+        &MapFiles::default(),
+        &mut |_, _| {},
+    )?;
     let gt = ground_truth(&synth, &indices);
     evaluate_case(case, &indices, tracked.frames, &tracked.trajectory, &gt)
 }

@@ -631,6 +631,8 @@ fn every_public_type_is_format() {
     is_format::<optim::pose_graph::PoseGraph<4, 4>>();
     is_format::<backend::LoopConfig>();
     is_format::<backend::LoopReport>();
+    is_format::<backend::MapRelocaliseReport>();
+    is_format::<backend::RelocaliseConfig>();
     is_format::<backend::LoopState>();
     is_format::<backend::LoopScratch<4>>();
     is_format::<backend::LoopCloser<4, 4, 4>>();

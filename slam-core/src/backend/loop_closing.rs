@@ -200,6 +200,8 @@ struct PoolEntry {
     descriptor: Descriptor,
     world: [f32; 3],
     taken: bool,
+    /// Where a pose projects it ([`match_by_projection`]; `None` behind the camera).
+    projected: Option<[f32; 2]>,
 }
 
 /// Scratch of [`close_loop`]: at most `M` old landmarks per verification and `M` matches.
@@ -440,17 +442,11 @@ fn verify<const M: usize>(
     latest_candidate: u32,
     scratch: &mut LoopScratch<M>,
 ) -> Option<(usize, Option<Pose>)> {
-    scratch.pool.clear();
-    scratch.matches.clear();
-    scratch.world.clear();
-    scratch.pixels.clear();
-    scratch.inliers.clear();
     let mut neighbours: Vec<(u32, u16), MAX_LOOP_NEIGHBOURS> = Vec::new();
     map.covisible(cand, &mut neighbours);
     // The query's landmarks are marked (after `covisible`, which takes its own stamp) and
     // left out of the pool.
     let (query_stamp, _) = map.mark_landmarks_of(query);
-    let pool_stamp = map.next_mark();
     let wanted = cfg.neighbours.min(MAX_LOOP_NEIGHBOURS);
     let others = neighbours
         .iter()
@@ -462,12 +458,45 @@ fn verify<const M: usize>(
     for id in others {
         let _ = sources.push(id);
     }
-    'fill: for &id in sources.iter() {
+    fill_pool(map, &sources, Some(query_stamp), scratch);
+    let n_query = map
+        .keyframe(query)
+        .map_or(0, |k| usize::from(k.observations));
+    let map = &*map;
+    let points = (0..n_query).filter_map(|i| {
+        let o = map.observation(query, i)?;
+        let d = map.landmark(o.landmark)?.descriptor;
+        Some((o.landmark, d, o.pixel))
+    });
+    let mc = MatchConfig {
+        max_distance: cfg.max_descriptor_distance,
+        ratio: cfg.ratio,
+    };
+    match_and_solve(points, camera, &mc, pnp, scratch)
+}
+
+/// Fills the scratch's pool with the landmarks seen by the keyframes `sources`, each once,
+/// leaving out those marked with `exclude` (a stamp of [`KeyframeMap::mark_landmarks_of`]);
+/// clears the matches. Stops when the pool is full.
+pub(crate) fn fill_pool<const M: usize>(
+    map: &mut KeyframeMap<'_>,
+    sources: &[u32],
+    exclude: Option<u32>,
+    scratch: &mut LoopScratch<M>,
+) {
+    scratch.pool.clear();
+    scratch.matches.clear();
+    scratch.world.clear();
+    scratch.pixels.clear();
+    scratch.inliers.clear();
+    let pool_stamp = map.next_mark();
+    'fill: for &id in sources {
         let n = map.keyframe(id).map_or(0, |k| usize::from(k.observations));
         for i in 0..n {
             let lm = map.observation(id, i).map_or(NO_LANDMARK, |o| o.landmark);
-            // Query stamp: kept out; pool stamp: already in.
-            if map.is_marked(lm, query_stamp) || !map.mark_landmark(lm, pool_stamp) {
+            // Excluded, or already in (the pool's stamp).
+            let excluded = exclude.is_some_and(|stamp| map.is_marked(lm, stamp));
+            if excluded || !map.mark_landmark(lm, pool_stamp) {
                 continue;
             }
             let Some(l) = map.landmark(lm) else {
@@ -478,28 +507,30 @@ fn verify<const M: usize>(
                 descriptor: l.descriptor,
                 world: l.world,
                 taken: false,
+                projected: None,
             };
             if scratch.pool.push(entry).is_err() {
                 break 'fill;
             }
         }
     }
-    // The marks of the pool overwrote nothing of the query's: the two sets are disjoint.
-    let mc = MatchConfig {
-        max_distance: cfg.max_descriptor_distance,
-        ratio: cfg.ratio,
-    };
-    let n_query = map
-        .keyframe(query)
-        .map_or(0, |k| usize::from(k.observations));
-    for i in 0..n_query {
-        let Some(o) = map.observation(query, i).copied() else {
-            continue;
-        };
-        let Some(d) = map.landmark(o.landmark).map(|l| l.descriptor) else {
-            continue;
-        };
-        let Some(j) = best_match(&d, scratch.pool.iter().map(|p| &p.descriptor), &mc) else {
+}
+
+/// Matches each query point `(id, descriptor, pixel)` with the pool (`mc`'s distance and
+/// ratio tests, each pool landmark taken once) and solves the query camera's pose on the
+/// matches by PnP RANSAC: the inliers and the measured `world_from_camera`, or `None` when
+/// fewer than `pnp.min_inliers` matches were found or PnP failed. The matches keep `id` as
+/// their query landmark.
+pub(crate) fn match_and_solve<const M: usize>(
+    points: impl Iterator<Item = (u32, Descriptor, [f32; 2])>,
+    camera: &PinholeCamera,
+    mc: &MatchConfig,
+    pnp: &PnpConfig,
+    scratch: &mut LoopScratch<M>,
+) -> Option<(usize, Option<Pose>)> {
+    clear_matches(scratch);
+    for (id, d, pixel) in points {
+        let Some(j) = best_match(&d, scratch.pool.iter().map(|p| &p.descriptor), mc) else {
             continue;
         };
         let Some(p) = scratch.pool.get_mut(j) else {
@@ -510,7 +541,7 @@ fn verify<const M: usize>(
         }
         p.taken = true;
         let m = LoopMatch {
-            query_landmark: o.landmark,
+            query_landmark: id,
             old_landmark: p.slot,
         };
         let world = p.world;
@@ -518,11 +549,85 @@ fn verify<const M: usize>(
             break;
         }
         let _ = scratch.world.push(world);
-        let _ = scratch
-            .pixels
-            .push(Point2::from_f32(o.pixel[0], o.pixel[1]));
+        let _ = scratch.pixels.push(Point2::from_f32(pixel[0], pixel[1]));
         let _ = scratch.inliers.push(false);
     }
+    solve_matches(camera, None, pnp, scratch)
+}
+
+/// Matches again, guided by a pose: each query point `(id, descriptor, pixel)` takes the pool
+/// landmark, not yet taken, that `world_from_camera` projects within `radius_px` of it and
+/// whose descriptor is nearest within `max_distance` (ORB-SLAM's search by projection); then
+/// PnP RANSAC from that pose. As [`match_and_solve`] otherwise.
+pub(crate) fn match_by_projection<const M: usize>(
+    points: impl Iterator<Item = (u32, Descriptor, [f32; 2])>,
+    camera: &PinholeCamera,
+    world_from_camera: &Pose,
+    radius_px: f32,
+    max_distance: u32,
+    pnp: &PnpConfig,
+    scratch: &mut LoopScratch<M>,
+) -> Option<(usize, Option<Pose>)> {
+    clear_matches(scratch);
+    let camera_from_world = world_from_camera.inverse();
+    for p in scratch.pool.iter_mut() {
+        p.projected = camera.project(camera_from_world.transform_array(p.world));
+        p.taken = false;
+    }
+    let r2 = radius_px * radius_px;
+    for (id, d, pixel) in points {
+        let mut best: Option<(usize, u32)> = None;
+        for (j, p) in scratch.pool.iter().enumerate() {
+            let Some(q) = p.projected.filter(|_| !p.taken) else {
+                continue;
+            };
+            let (dx, dy) = (q[0] - pixel[0], q[1] - pixel[1]);
+            if dx * dx + dy * dy > r2 {
+                continue;
+            }
+            let dist = d.distance(&p.descriptor);
+            if dist <= max_distance && best.is_none_or(|b| dist < b.1) {
+                best = Some((j, dist));
+            }
+        }
+        let Some(p) = best.and_then(|(j, _)| scratch.pool.get_mut(j)) else {
+            continue;
+        };
+        p.taken = true;
+        let (m, world) = (
+            LoopMatch {
+                query_landmark: id,
+                old_landmark: p.slot,
+            },
+            p.world,
+        );
+        if scratch.matches.push(m).is_err() {
+            break;
+        }
+        let _ = scratch.world.push(world);
+        let _ = scratch.pixels.push(Point2::from_f32(pixel[0], pixel[1]));
+        let _ = scratch.inliers.push(false);
+    }
+    solve_matches(camera, Some(camera_from_world), pnp, scratch)
+}
+
+/// Empties the matches (the pool stays).
+fn clear_matches<const M: usize>(scratch: &mut LoopScratch<M>) {
+    scratch.matches.clear();
+    scratch.world.clear();
+    scratch.pixels.clear();
+    scratch.inliers.clear();
+}
+
+/// PnP RANSAC of the scratch's matches (from `prior`, a `camera_from_world`, when given): the
+/// inliers and the measured `world_from_camera`, or `None` when there are fewer than
+/// `pnp.min_inliers` matches or PnP failed.
+fn solve_matches<const M: usize>(
+    camera: &PinholeCamera,
+    prior: Option<Pose>,
+    pnp: &PnpConfig,
+    scratch: &mut LoopScratch<M>,
+) -> Option<(usize, Option<Pose>)> {
     if scratch.matches.len() < pnp.min_inliers {
         return None;
     }
@@ -530,7 +635,7 @@ fn verify<const M: usize>(
         &scratch.world,
         &scratch.pixels,
         camera,
-        None,
+        prior,
         pnp,
         &mut scratch.inliers,
     )

@@ -15,17 +15,22 @@
 //!
 //! - [`associate`](mod@associate): the new keyframe's points find their landmarks.
 //! - [`local_ba`]: the window, the problem, the write-back.
+//! - [`relocalise`](mod@relocalise): where a new run's first keyframe is in a loaded map
+//!   ([`Backend::load_map`], [`Backend::relocalise_in_map`]).
 //! - [`loop_closing`]: loop detection by pose, verification by descriptors and PnP, correction
 //!   by a pose graph, fusion of the re-found landmarks ([`close_loop`]).
 
 pub mod associate;
 pub mod local_ba;
 pub mod loop_closing;
+pub mod relocalise;
 
 use fixed::types::U0F8;
 
 use crate::geometry::se3::Pose;
 use crate::image::FrameAccess;
+use crate::map::file::MapFileError;
+use crate::map::keyframe_map::persist::{self, LoadReport};
 use crate::map::keyframe_map::{InsertReport, KeyframeMap, NewObservation, NO_LANDMARK};
 use crate::optim::bundle::{BundleConfig, LocalBundle};
 use crate::optim::pose_graph::PoseGraph;
@@ -35,6 +40,7 @@ use crate::Error;
 pub use associate::{associate, AssociationConfig, AssociationScratch};
 pub use local_ba::{local_bundle_adjustment, LocalBaReport, WindowConfig, WindowScratch};
 pub use loop_closing::{close_loop, LoopConfig, LoopReport, LoopScratch, LoopState};
+pub use relocalise::{relocalise_in_map, MapRelocaliseReport, RelocaliseConfig};
 
 /// What the back end does with each keyframe.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -59,6 +65,8 @@ pub struct BackendConfig {
     pub window: WindowConfig,
     /// The local bundle adjustment's solver.
     pub bundle: BundleConfig,
+    /// The relocalisation in a loaded map ([`Backend::relocalise_in_map`]).
+    pub relocalise: RelocaliseConfig,
 }
 
 impl Default for BackendConfig {
@@ -78,6 +86,7 @@ impl Default for BackendConfig {
             association: AssociationConfig::default(),
             window: WindowConfig::default(),
             bundle,
+            relocalise: RelocaliseConfig::default(),
         }
     }
 }
@@ -216,6 +225,67 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
     /// The map, to change (loading a saved map, loop closure).
     pub fn map_mut(&mut self) -> &mut KeyframeMap<'s> {
         &mut self.map
+    }
+
+    /// Replaces the map with the one saved in `bytes` (by [`Backend::save_map`]): validated
+    /// whole before anything changes, so that an error leaves the map as it was. A tracker
+    /// that goes on in this map numbers its frames after [`Backend::latest_frame`] and finds
+    /// its place in it with [`Backend::relocalise_in_map`].
+    pub fn load_map(&mut self, bytes: &[u8]) -> Result<LoadReport, MapFileError> {
+        let report = persist::load(&mut self.map, bytes)?;
+        self.newest_frame = None;
+        Ok(report)
+    }
+
+    /// Bytes [`Backend::save_map`] writes for the map as it is.
+    pub fn saved_map_bytes(&self) -> usize {
+        persist::saved_bytes(&self.map)
+    }
+
+    /// Writes the map into `buf` (a file's bytes on a host, flash on a board); returns the
+    /// bytes written.
+    pub fn save_map(&self, buf: &mut [u8]) -> Result<usize, MapFileError> {
+        persist::save(&self.map, buf)
+    }
+
+    /// The tracker frame of the newest keyframe the map holds (`None` when empty).
+    pub fn latest_frame(&self) -> Option<u32> {
+        self.map.keyframes().map(|k| k.frame).max()
+    }
+
+    /// Finds the newest keyframe of `tracker` in the map (a loaded one: see the
+    /// [`relocalise`](mod@relocalise) module), with [`BackendConfig::relocalise`] and the
+    /// scratch of `closer`, and on success moves everything the tracker holds into the map's world
+    /// ([`Tracker::transform_world`]). Call it after the frame that made the keyframe and
+    /// before [`Backend::keyframe_made`], which then joins the keyframe to the map.
+    pub fn relocalise_in_map<
+        const K: usize,
+        const C: usize,
+        F: FrameAccess,
+        const V: usize,
+        const E: usize,
+        const M: usize,
+    >(
+        &mut self,
+        tracker: &mut Tracker<'_, N, K, C, F>,
+        closer: &mut LoopCloser<V, E, M>,
+    ) -> MapRelocaliseReport {
+        let Some(kf) = tracker.newest_keyframe() else {
+            return MapRelocaliseReport::default();
+        };
+        let camera = *tracker.camera();
+        let old = kf.world_from_camera;
+        let report = relocalise_in_map(
+            &mut self.map,
+            &kf.points,
+            &camera,
+            &self.cfg.relocalise,
+            &mut closer.scratch,
+        );
+        if let Some(pose) = report.world_from_camera {
+            tracker.transform_world(&pose.compose(&old.inverse()));
+        }
+        report
     }
 
     /// Folds the dynamic-point rejection's scores of the frame `tracker` just processed into

@@ -112,6 +112,11 @@ impl<const N: usize, const K: usize> Keyframes<N, K> {
         self.slot(self.len.checked_sub(1)?)
     }
 
+    /// The kept keyframes, oldest first, to change.
+    pub fn iter_mut(&mut self) -> impl Iterator<Item = &mut Keyframe<N>> {
+        self.slots.iter_mut()
+    }
+
     /// The newest keyframe, to change.
     pub fn newest_mut(&mut self) -> Option<&mut Keyframe<N>> {
         let i = self

@@ -251,6 +251,55 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         true
     }
 
+    /// Forgets everything tracked: the keyframes, the points, the pose and the motion. The
+    /// next frame with depth starts again as in [`TrackingState::Initialising`]; the frame
+    /// numbers go on.
+    pub fn reset(&mut self) {
+        self.buf.keyframes.clear();
+        self.buf.correspondences.clear();
+        self.buf.keypoints.clear();
+        self.state = TrackingState::Initialising;
+        self.camera_from_world = Pose::IDENTITY;
+        self.motion = MotionModel::UNKNOWN;
+        self.unposed = 0;
+    }
+
+    /// Re-expresses everything the tracker holds in another world frame, `new_from_old`
+    /// being the old world's pose in the new one: the keyframes' poses, their points, the
+    /// tracked points and the camera (the motion model is relative and stays). Used when a
+    /// run relocalises into a loaded map. Returns false, changing nothing, when the pose is
+    /// not finite.
+    pub fn transform_world(&mut self, new_from_old: &Pose) -> bool {
+        if !new_from_old.is_finite() {
+            return false;
+        }
+        for kf in self.buf.keyframes.iter_mut() {
+            kf.world_from_camera = new_from_old.compose(&kf.world_from_camera).renormalised();
+            for mp in kf.points.iter_mut() {
+                mp.world = new_from_old.transform_array(mp.world);
+            }
+        }
+        if let Some(kf) = self.buf.keyframes.newest() {
+            self.buf.correspondences.refresh_world(&kf.points);
+        }
+        self.camera_from_world = self
+            .camera_from_world
+            .compose(&new_from_old.inverse())
+            .renormalised();
+        true
+    }
+
+    /// Numbers the frames after `frame`: the next frame processed is `frame + 1`, so that
+    /// the keyframes of this run follow those of a loaded map. Only before the first frame
+    /// (returns false, changing nothing, after it).
+    pub fn continue_numbering_after(&mut self, frame: u32) -> bool {
+        if self.frame != 0 || !self.buf.keyframes.is_empty() {
+            return false;
+        }
+        self.frame = frame;
+        true
+    }
+
     /// The points being tracked, as the last frame left them.
     pub fn correspondences(&self) -> &CorrespondenceSet<N> {
         &self.buf.correspondences

@@ -149,6 +149,18 @@ struct RunArgs {
     /// refined poses, each frame placed by its keyframe's final pose (as ORB-SLAM2 writes it).
     #[arg(long, value_enum)]
     backend: Option<BackendArg>,
+    /// Start at this frame of the dataset (numbered from 0); `--frames` counts from it.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    first_frame: usize,
+    /// Save the back end's keyframe map (keyframes, landmarks, descriptors, covisibility;
+    /// versioned, with a CRC-32) to this file at the end of the run.
+    #[arg(long, value_name = "FILE")]
+    save_map: Option<PathBuf>,
+    /// Start from the map saved in this file: the run first relocalises in it (frames before
+    /// that have no pose) and then writes its poses in the map's world frame, so that two
+    /// runs share one frame.
+    #[arg(long, value_name = "FILE")]
+    load_map: Option<PathBuf>,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -591,6 +603,11 @@ fn run(args: &RunArgs) -> Result<()> {
                 }
             }
         },
+        maps: platform::run::MapFiles {
+            load: args.load_map.clone(),
+            save: args.save_map.clone(),
+        },
+        first_frame: args.first_frame,
     };
     let summary =
         platform::run::run_dataset(&dataset, &options, &mut |i, _| bar.set_position(i as u64))?;
@@ -599,6 +616,9 @@ fn run(args: &RunArgs) -> Result<()> {
         eprintln!("warning: {w}");
     }
     let mut files = platform::run::write_outputs(&summary, &args.out)?;
+    if let Some(p) = &args.save_map {
+        files.push(p.clone());
+    }
     if let Some(p) = &args.dynamic_points {
         files.push(platform::run::write_points(&summary, p)?);
     }
@@ -644,6 +664,17 @@ fn run(args: &RunArgs) -> Result<()> {
                 "loops_closed": b.loops_closed,
                 "slowest_loop_ms": 1e3 * b.slowest_loop_seconds,
                 "ms_per_keyframe": if b.keyframes > 0 { 1e3 * b.seconds / b.keyframes as f64 } else { 0.0 },
+                "map_relocalisation": b.map_relocalisation.map(|m| serde_json::json!({
+                    "loaded_keyframes": m.loaded.0,
+                    "loaded_landmarks": m.loaded.1,
+                    "loaded_observations": m.loaded.2,
+                    "attempts": m.attempts,
+                    "stamp": m.stamp,
+                    "matched_keyframe": m.last.matched_keyframe,
+                    "matches": m.last.matches,
+                    "inliers": m.last.inliers,
+                    "ms": 1e3 * m.seconds,
+                })),
             })),
             "dynamic_rejection": {
                 "enabled": options.dynamic_rejection,
@@ -690,8 +721,33 @@ fn run(args: &RunArgs) -> Result<()> {
                     b.loop_searches,
                     1e3 * b.slowest_loop_seconds
                 );
+                if let Some(m) = &b.map_relocalisation {
+                    let (k, l, o) = m.loaded;
+                    s += &format!(
+                        "loaded map        {k} keyframes, {l} landmarks, {o} observations
+"
+                    );
+                    s += &match m.stamp {
+                        Some(t) => format!(
+                            "relocalised       at t = {t:.6} after {} attempt{} ({} inliers of {} matches, {:.1} ms in all); poses are in the map's world frame\n",
+                            m.attempts,
+                            if m.attempts == 1 { "" } else { "s" },
+                            m.last.inliers,
+                            m.last.matches,
+                            1e3 * m.seconds
+                        ),
+                        None => format!(
+                            "relocalised       never, in {} attempts (the last: {} inliers of {} matches): no frame has a pose\n",
+                            m.attempts, m.last.inliers, m.last.matches
+                        ),
+                    };
+                }
             }
             None => s += "back end          off\n",
+        }
+        if let Some(p) = &args.save_map {
+            let bytes = std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
+            s += &format!("map saved         {} ({bytes} bytes)\n", p.display());
         }
         if options.dynamic_rejection {
             s += &format!(
