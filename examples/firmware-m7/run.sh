@@ -1,16 +1,18 @@
 #!/usr/bin/env bash
 # Renders the embedded recording (our synthetic renderer, on the host), builds one of the
-# Cortex-M7 firmware binaries (FW_BIN: the RGB-D tracker `firmware-m7`, or the object tracker
-# `object-m7`), prints its section sizes, runs it under QEMU (mps2-an500, -icount shift=0) and
-# writes what it printed to OUT_FILE. Exits non-zero when the build fails, the firmware panics,
-# faults, exits with failure, hangs past the timeout, or prints no `summary frames=...` line.
+# Cortex-M7 firmware binaries (FW_BIN: the RGB-D tracker `firmware-m7`, the object tracker
+# `object-m7`, or the RGB-D tracker with the back end `backend-m7`), prints its section sizes,
+# runs it under QEMU (mps2-an500, -icount shift=0) and writes what it printed to OUT_FILE. Exits
+# non-zero when the build fails, the firmware panics, faults, exits with failure, hangs past the
+# timeout, or prints no `summary frames=...` line.
 #
 # Usage: examples/firmware-m7/run.sh [OUT_FILE]   (relative to the current directory;
 #        default: target/$FW_BIN.out in this folder)
 #
 # Environment (all optional):
-#   FW_BIN             the binary: firmware-m7 (default; the RGB-D tracker over room-static) or
-#                      object-m7 (the object tracker over the block preset).
+#   FW_BIN             the binary: firmware-m7 (default; the RGB-D tracker over room-static),
+#                      object-m7 (the object tracker over the block preset) or backend-m7 (the
+#                      RGB-D tracker and the back end over firmware-m7's recording).
 #   RUSTC              compiler to build with; default /usr/bin/rustc (Debian's rustc-web) when
 #                      it exists, else `rustc`. When the target's `core` is not installed in
 #                      that compiler's sysroot, core is built from source (-Zbuild-std=core,
@@ -20,8 +22,9 @@
 #   FW_FEATURES        cargo features of the firmware, e.g. `selftest-panic` (see Cargo.toml).
 #   FW_DENY_WARNINGS   1 to build with `-D warnings` (CI does).
 #   FW_TARGET_DIR      cargo target directory (default target/ in this folder).
-#   FW_RECORDING_DIR   where firmware-m7's recording is rendered (default target/recording in
-#                      this folder): FW_FRAMES frames (default 30) of room-static at 320x240.
+#   FW_RECORDING_DIR   where firmware-m7's (and backend-m7's) recording is rendered (default
+#                      target/recording in this folder): FW_FRAMES frames (default 30) of
+#                      room-static at 320x240.
 #   FW_OBJECT_RECORDING_DIR  where object-m7's recording is rendered (default
 #                      target/object-recording): FW_FRAMES frames (default 40) of the block
 #                      preset at 320x240 and the initial box.
@@ -49,7 +52,7 @@ done
 
 # The recording, rendered with the host toolchain before RUSTC is set for the firmware.
 case "$bin" in
-firmware-m7)
+firmware-m7 | backend-m7)
     export FW_RECORDING_DIR="${FW_RECORDING_DIR:-$here/target/recording}"
     rec_dir="$FW_RECORDING_DIR" example=firmware_recording frames="${FW_FRAMES:-30}"
     ;;
@@ -57,7 +60,7 @@ object-m7)
     export FW_OBJECT_RECORDING_DIR="${FW_OBJECT_RECORDING_DIR:-$here/target/object-recording}"
     rec_dir="$FW_OBJECT_RECORDING_DIR" example=object_firmware_recording frames="${FW_FRAMES:-40}"
     ;;
-*) die "FW_BIN=$bin: expected firmware-m7 or object-m7" ;;
+*) die "FW_BIN=$bin: expected firmware-m7, object-m7 or backend-m7" ;;
 esac
 echo "run.sh: rendering the recording of $bin into $rec_dir"
 (cd "$here/../.." && env -u CARGO_TARGET_DIR -u RUSTC cargo run --quiet --release --example "$example" -- \

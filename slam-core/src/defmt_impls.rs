@@ -9,6 +9,10 @@
 
 use defmt::{write, Format, Formatter};
 
+use crate::backend::embedded::{
+    EmbeddedBackendResources, EMBEDDED_MAP_KEYFRAMES, EMBEDDED_MAP_LANDMARKS,
+    EMBEDDED_MAP_OBSERVATIONS,
+};
 use crate::backend::{
     AssociationScratch, Backend, BackendScratch, LoopCloser, LoopScratch, WindowScratch,
 };
@@ -446,6 +450,16 @@ impl<const N: usize, const P: usize, const L: usize, const O: usize> Format
     }
 }
 
+impl Format for EmbeddedBackendResources {
+    fn format(&self, f: Formatter<'_>) {
+        write!(
+            f,
+            "EmbeddedBackendResources {{ keyframes {}, landmarks {}, observations {} }}",
+            EMBEDDED_MAP_KEYFRAMES, EMBEDDED_MAP_LANDMARKS, EMBEDDED_MAP_OBSERVATIONS
+        );
+    }
+}
+
 impl<const V: usize, const E: usize, const M: usize> Format for LoopCloser<V, E, M> {
     fn format(&self, f: Formatter<'_>) {
         write!(
@@ -467,6 +481,9 @@ fn every_public_type_is_format() {
         is_format::<conformance::FrameChecksums>();
         is_format::<conformance::FrameReport<'static>>();
         is_format::<conformance::ObjectReport<'static>>();
+        is_format::<conformance::BackendKeyframeReport<'static, 'static>>();
+        is_format::<conformance::MapReport<'static, 'static>>();
+        is_format::<conformance::MapKeyframeLine<'static>>();
         is_format::<conformance::smoke::SmokeResult>();
     }
     is_format::<config::LkConfig>();
@@ -539,6 +556,8 @@ fn every_public_type_is_format() {
     is_format::<backend::BackendMode>();
     is_format::<backend::BackendConfig>();
     is_format::<backend::BackendReport>();
+    is_format::<backend::BackendTimes>();
+    is_format::<backend::embedded::EmbeddedBackendResources>();
     is_format::<backend::BackendScratch<4, 2, 4, 8>>();
     is_format::<backend::Backend<'static, 4, 2, 4, 8>>();
     is_format::<sensor::DepthFormat>();

@@ -15,10 +15,12 @@
 //!
 //! - [`associate`](mod@associate): the new keyframe's points find their landmarks.
 //! - [`local_ba`]: the window, the problem, the write-back.
+//! - [`embedded`]: the firmware-sized back end (capacities, resources, configuration).
 //! - [`loop_closing`]: loop detection by pose, verification by descriptors and PnP, correction
 //!   by a pose graph, fusion of the re-found landmarks ([`close_loop`]).
 
 pub mod associate;
+pub mod embedded;
 pub mod local_ba;
 pub mod loop_closing;
 
@@ -29,6 +31,7 @@ use crate::image::FrameAccess;
 use crate::map::keyframe_map::{InsertReport, KeyframeMap, NewObservation, NO_LANDMARK};
 use crate::optim::bundle::{BundleConfig, LocalBundle};
 use crate::optim::pose_graph::PoseGraph;
+use crate::sensor::clock::{Clock, NoClock};
 use crate::tracking::Tracker;
 use crate::Error;
 
@@ -135,6 +138,24 @@ pub struct BackendReport {
     pub local_ba: Option<LocalBaReport>,
     /// Keyframes of the tracker moved to the refined poses.
     pub keyframes_adjusted: usize,
+    /// Time of each step, by the clock given to [`Backend::keyframe_made_timed`] (0 with
+    /// [`Backend::keyframe_made`]).
+    pub times: BackendTimes,
+}
+
+/// Time of each step of [`Backend::keyframe_made_timed`], nanoseconds of its clock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct BackendTimes {
+    /// Association of the keyframe's points with the map's landmarks.
+    pub association_ns: u64,
+    /// Insertion into the map (and the retirements it needed).
+    pub insert_ns: u64,
+    /// The local bundle adjustment: building the window's problem, the solve, the write-back
+    /// into the map.
+    pub local_ba_ns: u64,
+    /// Moving the tracker's keyframes to the refined poses and positions.
+    pub write_back_ns: u64,
 }
 
 /// The back end's fixed-size scratch for keyframes of `N` points and a bundle of `P`
@@ -248,10 +269,21 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
         &mut self,
         tracker: &mut Tracker<'_, N, K, C, F>,
     ) -> Result<BackendReport, Error> {
+        self.keyframe_made_timed(tracker, &mut NoClock)
+    }
+
+    /// [`Backend::keyframe_made`], with the time of each step read from `clock` into
+    /// [`BackendReport::times`] (the firmware counts instructions with it).
+    pub fn keyframe_made_timed<const K: usize, const C: usize, F: FrameAccess>(
+        &mut self,
+        tracker: &mut Tracker<'_, N, K, C, F>,
+        clock: &mut impl Clock,
+    ) -> Result<BackendReport, Error> {
         let mut report = BackendReport::default();
         let Some(kf) = tracker.newest_keyframe() else {
             return Ok(report);
         };
+        let t0 = clock.now_ns();
         let camera = *tracker.camera();
         let size = (tracker.config().width, tracker.config().height);
         let scratch = &mut *self.scratch;
@@ -263,6 +295,8 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
             &self.cfg.association,
             &mut scratch.association,
         );
+        let t1 = clock.now_ns();
+        report.times.association_ns = t1.saturating_sub(t0);
         report.points = kf.points.len();
         let depths = scratch.association.depths();
         let points = kf
@@ -283,6 +317,8 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
             .map
             .insert_keyframe(kf.frame, kf.world_from_camera, points)?;
         self.newest_frame = Some(kf.frame);
+        let t2 = clock.now_ns();
+        report.times.insert_ns = t2.saturating_sub(t1);
         if self.cfg.mode == BackendMode::LocalBundleAdjustment {
             let ba = local_bundle_adjustment(
                 &mut self.map,
@@ -293,7 +329,10 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
                 &mut scratch.window,
             );
             report.local_ba = Some(ba);
+            let t3 = clock.now_ns();
+            report.times.local_ba_ns = t3.saturating_sub(t2);
             report.keyframes_adjusted = self.write_to_tracker(tracker);
+            report.times.write_back_ns = clock.now_ns().saturating_sub(t3);
         }
         Ok(report)
     }

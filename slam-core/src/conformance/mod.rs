@@ -7,15 +7,19 @@
 //! - [`report`]: the one line per frame that the firmware prints and the host reference
 //!   compares ([`report::FrameReport`]).
 //! - [`object`]: the same for the object tracker ([`object::ObjectReport`]).
+//! - [`backend`]: the back end's lines per keyframe and of the final map
+//!   ([`backend::BackendKeyframeReport`], [`backend::MapReport`]).
 //! - [`smoke`]: the detector smoke run on the built-in test image.
 //! - [`test_pattern`]: that deterministic synthetic image.
 
+pub mod backend;
 pub mod checksum;
 pub mod object;
 pub mod report;
 pub mod smoke;
 pub mod test_pattern;
 
+pub use backend::{map_checksum, BackendKeyframeReport, MapKeyframeLine, MapReport};
 pub use checksum::{keypoint_checksum, Fnv1a, FrameChecksums};
 pub use object::{object_corner_checksum, ObjectReport};
 pub use report::FrameReport;

@@ -38,6 +38,22 @@ impl KeyframeRecord {
         first_observation: 0,
         observations: 0,
     };
+
+    /// Storage before use with all zero bytes (its rotation too, which is no rotation), so
+    /// that a `static` array of records is `.bss`, not `.data` like one of
+    /// [`KeyframeRecord::EMPTY`]. The map reads a record only after it has written it.
+    pub const ZEROED: Self = Self {
+        id: 0,
+        frame: 0,
+        world_from_camera: Pose::new(
+            nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
+                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+            )),
+            nalgebra::Vector3::new(0.0, 0.0, 0.0),
+        ),
+        first_observation: 0,
+        observations: 0,
+    };
 }
 
 /// The last [`CREDIBILITY_RECORDS`] credibility weights of a landmark's observations, one per
@@ -173,6 +189,15 @@ impl Landmark {
         scratch: 0,
     };
 
+    /// Storage before use with all zero bytes (a free slot, but with reference keyframe 0
+    /// where [`Landmark::EMPTY`] has [`NO_LANDMARK`]), so that a `static` array of them is
+    /// `.bss`, not `.data`. [`crate::map::keyframe_map::KeyframeMap::new`] makes every slot
+    /// [`Landmark::EMPTY`] first.
+    pub const ZEROED: Self = Self {
+        reference_keyframe: 0,
+        ..Self::EMPTY
+    };
+
     /// True when the slot holds a landmark.
     pub fn is_alive(&self) -> bool {
         self.observations > 0
@@ -204,6 +229,14 @@ impl MapObservation {
         depth_m: 0.0,
         level: 0,
         dynamic_probability: U0F8::ZERO,
+    };
+
+    /// Storage before use with all zero bytes (landmark slot 0 where
+    /// [`MapObservation::EMPTY`] has [`NO_LANDMARK`]), so that a `static` array of them is
+    /// `.bss`, not `.data`. The map reads an observation only after it has written it.
+    pub const ZEROED: Self = Self {
+        landmark: 0,
+        ..Self::EMPTY
     };
 }
 
