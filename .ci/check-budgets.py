@@ -6,7 +6,10 @@ Usage: .ci/check-budgets.py BUDGETS_TOML RUN_LOG FIRMWARE_OUT [TABLE]
 RUN_LOG is what examples/firmware-m7/run.sh printed (its `sizes .text=.. ...` line);
 FIRMWARE_OUT is what the firmware printed (its `summary ...` line). TABLE names the table of
 BUDGETS_TOML that holds this firmware's figures: none (the default) for the top level, the
-RGB-D tracker firmware `firmware-m7`; `object` for the object tracker firmware `object-m7`.
+RGB-D tracker firmware `firmware-m7`; `object` for the object tracker firmware `object-m7`;
+`backend` for the tracker with the back end, `backend-m7`, whose figures are per keyframe
+too (`instructions_per_keyframe_*`, of the back end's work on a keyframe) and whose per-frame
+median is of the tracker and the back end together.
 Prints a table of measured against allowed and the goal, and exits 1 when any figure is above
 its limit (or missing), or when the table has a figure this script does not measure.
 """
@@ -25,7 +28,38 @@ def fields(path, prefix):
 
 
 # Tables of budgets.toml that hold another firmware's figures (skipped at the top level).
-FIRMWARE_TABLES = ("object",)
+FIRMWARE_TABLES = ("object", "backend")
+
+# The figures each firmware's table holds (the top level's under None).
+FIGURES = {
+    None: (
+        "static_ram_bytes",
+        "data_bytes",
+        "stack_peak_bytes",
+        "flash_bytes",
+        "instructions_per_frame_median",
+        "instructions_per_frame_max",
+    ),
+    "backend": (
+        "static_ram_bytes",
+        "data_bytes",
+        "stack_peak_bytes",
+        "flash_bytes",
+        "instructions_per_frame_median",
+        "instructions_per_keyframe_median",
+        "instructions_per_keyframe_max",
+    ),
+}
+FIGURES["object"] = FIGURES[None]
+
+# Where each figure comes from: the `sizes` line of the run log or the `summary` line.
+SUMMARY_FIELDS = {
+    "stack_peak_bytes": "stack_peak_bytes",
+    "instructions_per_frame_median": "instructions_median",
+    "instructions_per_frame_max": "instructions_max",
+    "instructions_per_keyframe_median": "keyframe_instructions_median",
+    "instructions_per_keyframe_max": "keyframe_instructions_max",
+}
 
 
 def main():
@@ -45,20 +79,23 @@ def main():
     sizes, _ = fields(log_path, "sizes ")
     summary, _ = fields(out_path, "summary ")
     try:
-        measured = {
+        from_sizes = {
             "static_ram_bytes": int(sizes[".data"]) + int(sizes[".bss"]),
             # Initialised statics: each byte is also in flash and copied at start-up; a
             # `static` whose initial value is not all zero lands here whole.
             "data_bytes": int(sizes[".data"]),
-            "stack_peak_bytes": int(summary["stack_peak_bytes"]),
             # .data's initial image is in flash too.
             "flash_bytes": int(sizes[".text"])
             + int(sizes[".rodata"])
             + int(sizes[".vector_table"])
             + int(sizes[".data"]),
-            "instructions_per_frame_median": int(summary["instructions_median"]),
-            "instructions_per_frame_max": int(summary["instructions_max"]),
         }
+        measured = {}
+        for name in FIGURES[table]:
+            if name in from_sizes:
+                measured[name] = from_sizes[name]
+            else:
+                measured[name] = int(summary[SUMMARY_FIELDS[name]])
     except KeyError as e:
         sys.exit(f"check-budgets: field {e} missing from {log_path} or {out_path}")
     failed = []
