@@ -218,3 +218,63 @@ fn memory_layout_md_states_the_object_tracker_sizes() {
         assert_row(path, &doc, name, v, v);
     }
 }
+
+/// The firmware-sized back end of `slam_core::backend::embedded` (the "back end on the
+/// firmware" section): the map's records and slices, the scratch, the resources, and the back
+/// end itself, on a 64-bit host; the Cortex-M7 column is the `backend-m7` firmware's `buffers`
+/// line.
+#[test]
+fn memory_layout_md_states_the_firmware_backend_sizes() {
+    use slam_core::backend::embedded::{
+        EmbeddedBackend, EmbeddedBackendResources, EmbeddedBackendScratch, EMBEDDED_BA_LANDMARKS,
+        EMBEDDED_BA_OBSERVATIONS, EMBEDDED_BA_POSES, EMBEDDED_MAP_BYTES, EMBEDDED_MAP_KEYFRAMES,
+        EMBEDDED_MAP_LANDMARKS, EMBEDDED_MAP_OBSERVATIONS,
+    };
+    use slam_core::map::keyframe_map::{KeyframeRecord, Landmark, MapObservation};
+    use slam_core::optim::bundle::LocalBundle;
+    assert_eq!(
+        (
+            size_of::<KeyframeRecord>(),
+            size_of::<Landmark>(),
+            size_of::<MapObservation>()
+        ),
+        (72, 84, 20),
+        "a map record's size changed: update memory-layout.md"
+    );
+    let (path, doc) = layout_doc();
+    let bundle = size_of::<
+        LocalBundle<EMBEDDED_BA_POSES, EMBEDDED_BA_LANDMARKS, EMBEDDED_BA_OBSERVATIONS>,
+    >();
+    let rows = [
+        (
+            "firmware keyframe ring",
+            EMBEDDED_MAP_KEYFRAMES * size_of::<KeyframeRecord>(),
+        ),
+        (
+            "firmware landmark slots",
+            EMBEDDED_MAP_LANDMARKS * size_of::<Landmark>(),
+        ),
+        (
+            "firmware observation ring",
+            EMBEDDED_MAP_OBSERVATIONS * size_of::<MapObservation>(),
+        ),
+        ("firmware map", EMBEDDED_MAP_BYTES),
+        ("firmware bundle adjustment", bundle),
+        (
+            "firmware association and window scratch",
+            size_of::<EmbeddedBackendScratch>() - bundle,
+        ),
+        (
+            "firmware back-end scratch",
+            size_of::<EmbeddedBackendScratch>(),
+        ),
+        (
+            "firmware back-end resources",
+            size_of::<EmbeddedBackendResources>(),
+        ),
+        ("firmware back end", size_of::<EmbeddedBackend<'static>>()),
+    ];
+    for (name, v) in rows {
+        assert_row(path, &doc, name, v, v);
+    }
+}

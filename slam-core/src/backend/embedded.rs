@@ -110,9 +110,10 @@ impl EmbeddedBackendResources {
 /// [`EMBEDDED_BA_POSES`] leaves 5, 5 Levenberg-Marquardt iterations, Huber weights, the 5 mm
 /// depth term) in [`BackendMode::LocalBundleAdjustment`].
 pub fn embedded_backend_config() -> BackendConfig {
-    let mut cfg = BackendConfig::default();
-    cfg.mode = BackendMode::LocalBundleAdjustment;
-    cfg
+    BackendConfig {
+        mode: BackendMode::LocalBundleAdjustment,
+        ..BackendConfig::default()
+    }
 }
 
 #[cfg(test)]

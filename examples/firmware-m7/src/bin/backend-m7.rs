@@ -45,8 +45,12 @@ use slam_core::backend::embedded::{
     embedded_backend_config, EmbeddedBackend, EmbeddedBackendResources, EmbeddedBackendScratch,
     EMBEDDED_MAP_BYTES, EMBEDDED_MAP_KEYFRAMES, EMBEDDED_MAP_LANDMARKS, EMBEDDED_MAP_OBSERVATIONS,
 };
+use slam_core::backend::embedded::{
+    EMBEDDED_BA_LANDMARKS, EMBEDDED_BA_OBSERVATIONS, EMBEDDED_BA_POSES,
+};
 use slam_core::conformance::{BackendKeyframeReport, FrameReport, MapKeyframeLine, MapReport};
 use slam_core::map::keyframe_map::{KeyframeRecord, Landmark, MapObservation};
+use slam_core::optim::bundle::LocalBundle;
 use slam_core::sensor::memory::MemorySource;
 use slam_core::tracking::embedded::{
     embedded_config, EmbeddedResources, EmbeddedTracker, EMBEDDED_PIXEL_BYTES,
@@ -56,6 +60,10 @@ use slam_core::{Clock, LendingFrameSource, PinholeCamera, TrackingState};
 mod recording {
     include!(concat!(env!("OUT_DIR"), "/recording.rs"));
 }
+
+/// The local bundle adjustment inside the back end's scratch.
+type EmbeddedLocalBundle =
+    LocalBundle<EMBEDDED_BA_POSES, EMBEDDED_BA_LANDMARKS, EMBEDDED_BA_OBSERVATIONS>;
 
 /// Most frames the summary keeps instruction counts of.
 const MAX_FRAMES: usize = 256;
@@ -76,13 +84,14 @@ fn main() -> ! {
     timer::start();
     let Some(per_tick) = calibrate() else { fail() };
     hprintln!(
-        "buffers tracker_pixel_bytes={} tracker_resources_bytes={} tracker_bytes={} backend_resources_bytes={} map_bytes={} backend_scratch_bytes={} backend_bytes={} keyframe_record_bytes={} landmark_bytes={} observation_bytes={} map_keyframes={} map_landmarks={} map_observations={} recording_bytes={}",
+        "buffers tracker_pixel_bytes={} tracker_resources_bytes={} tracker_bytes={} backend_resources_bytes={} map_bytes={} backend_scratch_bytes={} local_bundle_bytes={} backend_bytes={} keyframe_record_bytes={} landmark_bytes={} observation_bytes={} map_keyframes={} map_landmarks={} map_observations={} recording_bytes={}",
         EMBEDDED_PIXEL_BYTES,
         core::mem::size_of::<EmbeddedResources>() - EMBEDDED_PIXEL_BYTES,
         core::mem::size_of::<EmbeddedTracker<'static>>(),
         core::mem::size_of::<EmbeddedBackendResources>(),
         EMBEDDED_MAP_BYTES,
         core::mem::size_of::<EmbeddedBackendScratch>(),
+        core::mem::size_of::<EmbeddedLocalBundle>(),
         core::mem::size_of::<EmbeddedBackend<'static>>(),
         core::mem::size_of::<KeyframeRecord>(),
         core::mem::size_of::<Landmark>(),
