@@ -17,11 +17,13 @@ use crate::map::keyframe_map::{KeyframeMap, KeyframeRecord, Landmark, MapObserva
 use crate::tracking::embedded::EMBEDDED_MAX_POINTS;
 use crate::Error;
 
-/// Keyframes the firmware's map holds: the local bundle adjustment's window of 3 and its
-/// fixed keyframes fill it; the next keyframe retires the oldest.
-pub const EMBEDDED_MAP_KEYFRAMES: usize = 8;
-/// Landmark slots of the firmware's map.
-pub const EMBEDDED_MAP_LANDMARKS: usize = 1024;
+/// Keyframes the firmware's map holds; the next keyframe retires the oldest. 16: with 8, the
+/// bundle adjustment's window and fixed keyframes alone, the fixed keyframes were retired too
+/// soon and the refined trajectory drifted (`docs/decisions.md`).
+pub const EMBEDDED_MAP_KEYFRAMES: usize = 16;
+/// Landmark slots of the firmware's map (about 100 per keyframe: half of a keyframe's points
+/// find a landmark of the map or are seen once).
+pub const EMBEDDED_MAP_LANDMARKS: usize = 1536;
 /// Observations the firmware's map holds: [`EMBEDDED_MAP_KEYFRAMES`] keyframes of
 /// [`EMBEDDED_MAX_POINTS`] points.
 pub const EMBEDDED_MAP_OBSERVATIONS: usize = EMBEDDED_MAP_KEYFRAMES * EMBEDDED_MAX_POINTS;
