@@ -662,7 +662,7 @@ pub fn track_frames_embedded(
 /// `make()` in a `Box`, made on a thread of its own whose stack holds it: without
 /// optimisation `Box::new(make())` builds the value on the caller's stack first, and the host
 /// tracker's resources (`N = 1000, K = 8`), the back end's scratch (597 KB) and its loop closer
-/// (510 KB) overflowed a test thread's 2 MiB in a debug build.
+/// (535 KB) overflowed a test thread's 2 MiB in a debug build.
 pub(crate) fn boxed<T: Send + 'static>(
     make: impl FnOnce() -> T + Send + 'static,
 ) -> Result<Box<T>> {
