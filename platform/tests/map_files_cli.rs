@@ -9,6 +9,11 @@ use std::path::Path;
 
 use common::{scratch, slam};
 
+/// The rerun's poses must lie this close to the whole run's (rms, metres).
+/// Measured 0.0034 m (0.0433 m when the association searched only the newest keyframes,
+/// 29% of the points associated against 73%).
+const GAP_LIMIT_M: f64 = 0.015;
+
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -131,6 +136,81 @@ fn the_second_half_relocalises_in_the_first_halfs_map_and_shares_its_frame() {
         "{joined} against {whole}"
     );
     assert!(unjoined > 3.0 * joined, "{unjoined} against {joined}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Positions by stamp (ms) of a TUM trajectory file.
+fn positions(path: &Path) -> std::collections::HashMap<i64, [f64; 3]> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .map(|l| {
+            let v: Vec<f64> = l.split_whitespace().map(|x| x.parse().unwrap()).collect();
+            ((v[0] * 1000.0).round() as i64, [v[1], v[2], v[3]])
+        })
+        .collect()
+}
+
+#[test]
+fn a_run_over_frames_the_map_has_seen_lands_on_the_maps_poses() {
+    let dir = scratch("map-files-rerun");
+    let seq = dir.join("seq");
+    run(&[
+        "synth",
+        "--preset",
+        "room-static",
+        "--frames",
+        "240",
+        "--width",
+        "320",
+        "--height",
+        "240",
+        "--seed",
+        "1",
+        "--out",
+        s(&seq),
+    ]);
+    let map = dir.join("whole.map");
+    let whole = dir.join("whole");
+    run(&["run", s(&seq), "--save-map", s(&map), "--out", s(&whole)]);
+    // The first 60 frames again, from the map of all 240: relocalised at the first frame,
+    // against keyframes the newest ones' association does not reach (the run's place).
+    let again = dir.join("again");
+    let text = run(&[
+        "run",
+        s(&seq),
+        "--frames",
+        "60",
+        "--load-map",
+        s(&map),
+        "--out",
+        s(&again),
+    ]);
+    assert!(text.contains("relocalised       at t = 0.000000"), "{text}");
+    let rate: f64 = text
+        .split("% of their points associated")
+        .next()
+        .and_then(|t| t.rsplit(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no association rate: {text}"));
+    assert!(rate > 50.0, "{rate}% associated: {text}");
+    let (a, b) = (
+        positions(&whole.join("trajectory.txt")),
+        positions(&again.join("trajectory.txt")),
+    );
+    assert_eq!(b.len(), 60);
+    let gap2: f64 = b
+        .iter()
+        .map(|(t, p)| {
+            let q = a[t];
+            (0..3).map(|i| (p[i] - q[i]).powi(2)).sum::<f64>()
+        })
+        .sum::<f64>()
+        / b.len() as f64;
+    let gap = gap2.sqrt();
+    println!("rms gap between the rerun and the whole run, same frames: {gap:.4} m");
+    assert!(gap < GAP_LIMIT_M, "{gap}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -86,15 +86,21 @@ impl<const N: usize> AssociationScratch<N> {
     }
 }
 
+/// Most keyframes one association searches: the newest `search_keyframes` and the extra ones
+/// together.
+pub const MAX_ASSOCIATION_KEYFRAMES: usize = 32;
+
 /// Associates the points of `keyframe` (not yet in `map`) with the landmarks of the map's
-/// newest `cfg.search_keyframes` keyframes, into `scratch`. `size` is the image's (width,
-/// height). Returns the points associated.
+/// newest `cfg.search_keyframes` keyframes and of the keyframes `also` (a place in a loaded
+/// map, say), into `scratch`; at most [`MAX_ASSOCIATION_KEYFRAMES`] in all. `size` is the
+/// image's (width, height). Returns the points associated.
 pub fn associate<const N: usize>(
     map: &mut KeyframeMap<'_>,
     keyframe: &Keyframe<N>,
     camera: &PinholeCamera,
     size: (usize, usize),
     cfg: &AssociationConfig,
+    also: &[u32],
     scratch: &mut AssociationScratch<N>,
 ) -> usize {
     let camera_from_world = keyframe.world_from_camera.inverse();
@@ -125,10 +131,21 @@ pub fn associate<const N: usize>(
     };
     let (w, h) = (size.0 as f32, size.1 as f32);
     let stamp = map.next_mark();
+    let mut searched: Vec<u32, MAX_ASSOCIATION_KEYFRAMES> = Vec::new();
     for back in 0..cfg.search_keyframes {
         let Some(id) = newest.checked_sub(back).filter(|&id| map.contains(id)) else {
             break;
         };
+        if searched.push(id).is_err() {
+            break;
+        }
+    }
+    for &id in also {
+        if map.contains(id) && !searched.contains(&id) && searched.push(id).is_err() {
+            break;
+        }
+    }
+    for &id in searched.iter() {
         let n = map.keyframe(id).map_or(0, |k| usize::from(k.observations));
         for o in 0..n {
             let Some(slot) = map.observation(id, o).map(|o| o.landmark) else {

@@ -94,6 +94,10 @@ impl Default for BackendConfig {
     }
 }
 
+/// Most covisible neighbours of the run's place in a loaded map whose landmarks the
+/// association searches besides the newest keyframes' ([`Backend::relocalise_in_map`]).
+pub const MAX_PLACE_NEIGHBOURS: usize = 4;
+
 /// The loop closer's resources, beside the back end: its configuration and state, a pose
 /// graph of `V` keyframes and `E` edges, and the scratch of `M` matches. A firmware without
 /// loop closing does without it.
@@ -214,6 +218,12 @@ pub struct Backend<'s, const N: usize, const P: usize, const L: usize, const O: 
     scratch: &'s mut BackendScratch<N, P, L, O>,
     /// The tracker frame of the newest keyframe in the map.
     newest_frame: Option<u32>,
+    /// The newest keyframe of a loaded map ([`Backend::load_map`]).
+    loaded_newest: Option<u32>,
+    /// Where the run is in the loaded map: the loaded keyframe it relocalised against, then
+    /// the loaded keyframe most covisible with its newest. Its landmarks and its neighbours'
+    /// are searched by the association too.
+    place: Option<u32>,
 }
 
 impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend<'s, N, P, L, O> {
@@ -230,6 +240,8 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
             map,
             scratch,
             newest_frame: None,
+            loaded_newest: None,
+            place: None,
         })
     }
 
@@ -255,6 +267,8 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
     pub fn load_map(&mut self, bytes: &[u8]) -> Result<LoadReport, MapFileError> {
         let report = persist::load(&mut self.map, bytes)?;
         self.newest_frame = None;
+        self.loaded_newest = self.map.newest_id();
+        self.place = None;
         Ok(report)
     }
 
@@ -305,6 +319,7 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
         );
         if let Some(pose) = report.world_from_camera {
             tracker.transform_world(&pose.compose(&old.inverse()));
+            self.place = report.matched_keyframe;
         }
         report
     }
@@ -357,12 +372,30 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
         let camera = *tracker.camera();
         let size = (tracker.config().width, tracker.config().height);
         let scratch = &mut *self.scratch;
+        // Where the run is in a loaded map: that keyframe and its most covisible.
+        let mut place: heapless::Vec<u32, { MAX_PLACE_NEIGHBOURS + 1 }> = heapless::Vec::new();
+        // Only a place the newest keyframes' search does not reach already.
+        let reached = |p: u32| {
+            self.map
+                .newest_id()
+                .is_some_and(|n| n.saturating_sub(p) < self.cfg.association.search_keyframes)
+        };
+        if let Some(p) = self.place.filter(|&p| !reached(p)) {
+            let mut neighbours: heapless::Vec<(u32, u16), MAX_PLACE_NEIGHBOURS> =
+                heapless::Vec::new();
+            self.map.covisible(p, &mut neighbours);
+            let _ = place.push(p);
+            for n in neighbours.iter() {
+                let _ = place.push(n.0);
+            }
+        }
         associate(
             &mut self.map,
             kf,
             &camera,
             size,
             &self.cfg.association,
+            &place,
             &mut scratch.association,
         );
         let t1 = clock.now_ns();
@@ -387,6 +420,12 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
             .map
             .insert_keyframe(kf.frame, kf.world_from_camera, points)?;
         self.newest_frame = Some(kf.frame);
+        self.place = follow_place(
+            &mut self.map,
+            self.place,
+            self.loaded_newest,
+            report.insert.id,
+        );
         let t2 = clock.now_ns();
         report.times.insert_ns = t2.saturating_sub(t1);
         if self.cfg.mode == BackendMode::LocalBundleAdjustment {
@@ -462,6 +501,25 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
         }
         adjusted
     }
+}
+
+/// The run's next place in a loaded map whose newest keyframe is `loaded`: the loaded
+/// keyframe most covisible with the new keyframe `id`, or `place` when none is (`None`
+/// without a place).
+fn follow_place(
+    map: &mut KeyframeMap<'_>,
+    place: Option<u32>,
+    loaded: Option<u32>,
+    id: u32,
+) -> Option<u32> {
+    let (Some(place), Some(loaded)) = (place, loaded) else {
+        return place;
+    };
+    // The new keyframe's own run dominates its covisibility: look further down the ranking.
+    let mut neighbours: heapless::Vec<(u32, u16), 16> = heapless::Vec::new();
+    map.covisible(id, &mut neighbours);
+    let next = neighbours.iter().find(|n| n.0 <= loaded).map(|n| n.0);
+    Some(next.unwrap_or(place))
 }
 
 /// The position of keyframe `id`'s point `i`: its landmark's, when it has one.
