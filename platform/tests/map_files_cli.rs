@@ -44,6 +44,26 @@ fn concatenate(files: &[&Path], out: &Path) {
     std::fs::write(out, text).unwrap();
 }
 
+/// `slam synth --preset room-static` at 320x240 into `seq`.
+fn synth(seq: &Path, frames: u32, seed: u32) {
+    let (frames, seed) = (frames.to_string(), seed.to_string());
+    run(&[
+        "synth",
+        "--preset",
+        "room-static",
+        "--frames",
+        &frames,
+        "--width",
+        "320",
+        "--height",
+        "240",
+        "--seed",
+        &seed,
+        "--out",
+        s(seq),
+    ]);
+}
+
 fn run(args: &[&str]) -> String {
     let o = slam(args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -54,21 +74,7 @@ fn run(args: &[&str]) -> String {
 fn the_second_half_relocalises_in_the_first_halfs_map_and_shares_its_frame() {
     let dir = scratch("map-files-cli");
     let seq = dir.join("seq");
-    run(&[
-        "synth",
-        "--preset",
-        "room-static",
-        "--frames",
-        "120",
-        "--width",
-        "320",
-        "--height",
-        "240",
-        "--seed",
-        "2",
-        "--out",
-        s(&seq),
-    ]);
+    synth(&seq, 120, 2);
     let gt = seq.join("groundtruth.txt");
     let whole = dir.join("whole");
     run(&["run", s(&seq), "--out", s(&whole)]);
@@ -156,21 +162,7 @@ fn positions(path: &Path) -> std::collections::HashMap<i64, [f64; 3]> {
 fn a_run_over_frames_the_map_has_seen_lands_on_the_maps_poses() {
     let dir = scratch("map-files-rerun");
     let seq = dir.join("seq");
-    run(&[
-        "synth",
-        "--preset",
-        "room-static",
-        "--frames",
-        "240",
-        "--width",
-        "320",
-        "--height",
-        "240",
-        "--seed",
-        "1",
-        "--out",
-        s(&seq),
-    ]);
+    synth(&seq, 240, 1);
     let map = dir.join("whole.map");
     let whole = dir.join("whole");
     run(&["run", s(&seq), "--save-map", s(&map), "--out", s(&whole)]);
@@ -218,19 +210,7 @@ fn a_run_over_frames_the_map_has_seen_lands_on_the_maps_poses() {
 fn damaged_map_files_are_refused_naming_the_file() {
     let dir = scratch("map-files-damaged");
     let seq = dir.join("seq");
-    run(&[
-        "synth",
-        "--preset",
-        "room-static",
-        "--frames",
-        "20",
-        "--width",
-        "320",
-        "--height",
-        "240",
-        "--out",
-        s(&seq),
-    ]);
+    synth(&seq, 20, 1);
     let map = dir.join("good.map");
     run(&[
         "run",

@@ -333,29 +333,34 @@ mod tests {
                 d.0[bit / 32] ^= 1 << (bit % 32);
             }
             let e = [uniform(&mut rng, -0.3, 0.3), uniform(&mut rng, -0.3, 0.3)];
-            out.push(MapPoint {
-                world: [0.0; 3],
-                pixel: Point2::from_f32(px[0] + e[0], px[1] + e[1]),
-                angle: I4F12::ZERO,
-                level: 0,
-                descriptor: d,
-                moving: false,
-            });
+            out.push(point([px[0] + e[0], px[1] + e[1]], d));
         }
         for _ in 0..outliers {
-            out.push(MapPoint {
-                world: [0.0; 3],
-                pixel: Point2::from_f32(
-                    uniform(&mut rng, 0.0, 640.0),
-                    uniform(&mut rng, 0.0, 480.0),
-                ),
-                angle: I4F12::ZERO,
-                level: 0,
-                descriptor: descriptor(&mut rng),
-                moving: false,
-            });
+            let px = [uniform(&mut rng, 0.0, 640.0), uniform(&mut rng, 0.0, 480.0)];
+            out.push(point(px, descriptor(&mut rng)));
         }
         out
+    }
+
+    /// A query point at `pixel` with `descriptor` (its world position unused).
+    fn point(pixel: [f32; 2], descriptor: crate::features::brief::Descriptor) -> MapPoint {
+        MapPoint {
+            world: [0.0; 3],
+            pixel: Point2::from_f32(pixel[0], pixel[1]),
+            angle: I4F12::ZERO,
+            level: 0,
+            descriptor,
+            moving: false,
+        }
+    }
+
+    /// [`relocalise_in_map`] with the default configuration.
+    fn locate<const M: usize>(
+        map: &mut KeyframeMap<'_>,
+        query: &[MapPoint],
+        scratch: &mut LoopScratch<M>,
+    ) -> MapRelocaliseReport {
+        relocalise_in_map(map, query, &CAMERA, &RelocaliseConfig::default(), scratch)
     }
 
     struct Storage {
@@ -383,13 +388,7 @@ mod tests {
         let mut truth = pose_at(7.5 * step);
         truth.translation += Vector3::new(0.0, 0.0, 0.05);
         let q = query(&truth, &points, &descriptors, 150, 3);
-        let r = relocalise_in_map(
-            &mut map,
-            &q,
-            &CAMERA,
-            &RelocaliseConfig::default(),
-            &mut scratch,
-        );
+        let r = locate(&mut map, &q, &mut scratch);
         let pose = r.world_from_camera.expect("relocalised");
         let dt = (pose.translation - truth.translation).norm();
         let dr = pose.inverse().compose(&truth).angle().to_degrees();
@@ -408,13 +407,7 @@ mod tests {
         let other: StdVec<_> = (0..POINTS).map(|_| descriptor(&mut rng)).collect();
         let mut scratch: Box<LoopScratch<2048>> = Box::default();
         let q = query(&pose_at(1.0), &points, &other, 100, 5);
-        let r = relocalise_in_map(
-            &mut map,
-            &q,
-            &CAMERA,
-            &RelocaliseConfig::default(),
-            &mut scratch,
-        );
+        let r = locate(&mut map, &q, &mut scratch);
         assert_eq!(r.world_from_camera, None, "{r:?}");
         assert_eq!(r.matched_keyframe, None);
     }
@@ -429,13 +422,7 @@ mod tests {
         for mp in q.iter_mut() {
             mp.moving = true;
         }
-        let r = relocalise_in_map(
-            &mut map,
-            &q,
-            &CAMERA,
-            &RelocaliseConfig::default(),
-            &mut scratch,
-        );
+        let r = locate(&mut map, &q, &mut scratch);
         assert_eq!(r.world_from_camera, None, "{r:?}");
         assert_eq!(r.best_votes, 0);
     }
@@ -445,22 +432,10 @@ mod tests {
         let mut s = storage();
         let mut map = KeyframeMap::new(&mut s.k, &mut s.l, &mut s.o).unwrap();
         let mut scratch: Box<LoopScratch<64>> = Box::default();
-        let r = relocalise_in_map(
-            &mut map,
-            &[],
-            &CAMERA,
-            &RelocaliseConfig::default(),
-            &mut scratch,
-        );
+        let r = locate(&mut map, &[], &mut scratch);
         assert_eq!(r, MapRelocaliseReport::default());
         scene(&mut map);
-        let r = relocalise_in_map(
-            &mut map,
-            &[],
-            &CAMERA,
-            &RelocaliseConfig::default(),
-            &mut scratch,
-        );
+        let r = locate(&mut map, &[], &mut scratch);
         assert_eq!(r, MapRelocaliseReport::default());
     }
 }
