@@ -109,6 +109,8 @@ pub struct RunSummary {
     /// The loops closed: the stamps of the querying keyframe and of the old keyframe it
     /// matched.
     pub loops: Vec<(f64, f64)>,
+    /// Whether the run tracked monocularly (scale arbitrary, evaluated in Sim(3)).
+    pub monocular: bool,
 }
 
 impl RunSummary {
@@ -180,6 +182,10 @@ pub struct RunOptions {
     pub maps: MapFiles,
     /// The dataset frame the run starts at (default 0); `max_frames` counts from it.
     pub first_frame: usize,
+    /// Track monocularly (points triangulated, depth ignored) and evaluate with Sim(3)
+    /// alignment. Default false; a folder without any depth image (KITTI) is always tracked
+    /// monocularly.
+    pub monocular: bool,
 }
 
 impl Default for RunOptions {
@@ -199,6 +205,7 @@ impl Default for RunOptions {
             }),
             maps: MapFiles::default(),
             first_frame: 0,
+            monocular: false,
         }
     }
 }
@@ -221,19 +228,13 @@ impl RunOptions {
         if let Some(g) = self.gate {
             cfg.gate = g;
         }
+        if self.monocular {
+            cfg.monocular.enabled = true;
+            // The triangle voting needs depth.
+            cfg.dynamic.enabled = false;
+        }
         cfg
     }
-}
-
-/// An error when no frame of `dataset` has a depth image: the tracker is RGB-D only, so such a
-/// folder (KITTI, a TUM folder without `depth.txt` or whose `depth.txt` matches no image)
-/// cannot be tracked.
-fn untrackable(dataset: &Dataset) -> Result<()> {
-    require_depth(
-        dataset,
-        "the tracker is RGB-D only and needs a depth image per frame, so this folder cannot be \
-         tracked",
-    )
 }
 
 /// An error saying why no frame of `dataset` has a depth image, followed by `consequence`;
@@ -291,7 +292,27 @@ pub fn run_dataset(
             cam.distortion
         ));
     }
-    untrackable(dataset)?;
+    // A KITTI folder has no depth: it is tracked monocularly. Elsewhere missing depth is an
+    // error unless monocular tracking was asked for (it is more likely a broken folder).
+    let monocular = options.monocular || dataset.layout == Layout::Kitti;
+    if !monocular {
+        require_depth(
+            dataset,
+            "the RGB-D tracker needs a depth image per frame, so this folder cannot be tracked \
+             with depth (--mono tracks it with the camera alone)",
+        )?;
+    }
+    let options = &RunOptions {
+        monocular,
+        ..options.clone()
+    };
+    if monocular && options.profile == Profile::Embedded {
+        return Err(Error::data(format!(
+            "{}: the embedded profile is RGB-D only; monocular tracking (--mono, or a folder \
+             without depth images) runs with --profile full",
+            dataset.root.display()
+        )));
+    }
     dataset.check_camera()?;
     // The embedded profile halves 640x480 frames on the way in.
     let factor = match options.profile {
@@ -437,7 +458,9 @@ pub fn run_dataset(
             )),
         )
     } else {
-        match evaluate(&dataset.ground_truth, &trajectory, &EvalOptions::default()) {
+        let mut eval = EvalOptions::default();
+        eval.ate.with_scale = monocular;
+        match evaluate(&dataset.ground_truth, &trajectory, &eval) {
             Ok(r) => (Some(r), None),
             Err(e) => (None, Some(format!("not evaluated: {e}"))),
         }
@@ -454,6 +477,7 @@ pub fn run_dataset(
         warnings,
         backend,
         loops,
+        monocular,
     })
 }
 

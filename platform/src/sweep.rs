@@ -572,6 +572,7 @@ mod tests {
                 times: StageTimes::default(),
                 keyframe: false,
                 check: PoseCheck::default(),
+                initialisation: None,
             },
             seconds: 0.001,
             rejection: None,

@@ -123,9 +123,10 @@ fn run_on_a_folder_without_depth_is_an_error_naming_it() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
         err.contains(&format!(
-            "error: {}: not found (expected the depth image list); the tracker is RGB-D only",
+            "error: {}: not found (expected the depth image list); the RGB-D tracker needs a \
+             depth image per frame",
             depth_list.display()
-        )) && err.contains("cannot be tracked"),
+        )) && err.contains("--mono tracks it with the camera alone"),
         "{err}"
     );
     assert!(!out.exists());
@@ -148,7 +149,7 @@ fn run_on_a_folder_without_depth_is_an_error_naming_it() {
             err.contains(&format!(
                 "error: {}: no depth image listed within 0.02 s of an image of rgb.txt",
                 depth_list.display()
-            )) && err.contains("cannot be tracked"),
+            )) && err.contains("cannot be tracked with depth"),
             "{err}"
         );
     }
@@ -177,17 +178,18 @@ fn run_on_a_folder_without_depth_is_an_error_naming_it() {
         "1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 0.1 0 1 0 0 0 0 1 0\n1 0 0 0.2 0 1 0 0 0 0 1 0\n",
     )
     .unwrap();
+    // It is tracked monocularly: three frames of a slow camera are too few to initialise,
+    // and the run says so rather than inventing poses.
     let o = slam(&["run", s(&kitti), "--out", s(&out)]);
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{err}");
+    let (err, text) = (stderr(&o), stdout(&o));
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(text.contains("0 with a pose"), "{text}");
     assert!(
-        err.contains(&format!(
-            "error: {}: a KITTI odometry folder has no depth images; the tracker is RGB-D only",
-            kitti.display()
-        )),
-        "{err}"
+        text.contains("monocular         still initialising after 3 frames"),
+        "{text}"
     );
-    // `slam map` with the tracker says the same.
+    std::fs::remove_dir_all(&out).unwrap();
+    // `slam map` needs depth and says so.
     let o = slam(&["map", s(&kitti), "--out", s(&dir.join("k.bt"))]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("a KITTI odometry folder has no depth images"));

@@ -64,6 +64,9 @@ impl fmt::Display for FrameReport<'_> {
             fundamental_iterations: _,
             after_homography,
             pnp_inliers,
+            // Monocular only: the RGB-D firmware's reports leave them out.
+            candidates: _,
+            triangulated: _,
         } = o.counts;
         let c = self.checksums;
         write!(

@@ -7,6 +7,7 @@ use crate::geometry::RansacConfig;
 use crate::tracking::cull::DEFAULT_MAX_ANGLE_CHANGE_DEG;
 use crate::tracking::dynamic::DynamicRejectionConfig;
 use crate::tracking::keyframe::KeyframePolicy;
+use crate::tracking::monocular::MonocularConfig;
 use crate::tracking::plausibility::PlausibilityConfig;
 
 /// The optional geometric gate between flow and pose, fitted between the points' keyframe
@@ -74,6 +75,9 @@ pub struct TrackerConfig {
     /// The plausibility check of every pose before it is reported (default
     /// [`PlausibilityConfig::default`]: enforced, at most 0.25 m and 30 degrees per frame).
     pub plausibility: PlausibilityConfig,
+    /// Monocular tracking: points positioned by triangulation, any depth ignored (default
+    /// [`MonocularConfig::default`]: off).
+    pub monocular: MonocularConfig,
 }
 
 impl TrackerConfig {
@@ -94,6 +98,7 @@ impl TrackerConfig {
             depth_range_m: (0.1, 8.0),
             matching: MatchConfig::default(),
             plausibility: PlausibilityConfig::default(),
+            monocular: MonocularConfig::default(),
         }
     }
 }

@@ -138,7 +138,11 @@ impl<const N: usize, const K: usize> Keyframes<N, K> {
 
     /// A cleared slot for a new keyframe: a free one, or the oldest's when all `K` are held
     /// (the oldest keyframe is then retired). `None` only when `K` is 0.
-    fn push_slot(&mut self, frame: u32, world_from_camera: Pose) -> Option<&mut Keyframe<N>> {
+    pub(crate) fn push_slot(
+        &mut self,
+        frame: u32,
+        world_from_camera: Pose,
+    ) -> Option<&mut Keyframe<N>> {
         let idx = if self.len < K {
             // A slot is added the first time it is needed (the storage is uninitialised
             // until then, so setting the ring up writes nothing).

@@ -2,6 +2,7 @@
 //! stage.
 
 use crate::geometry::se3::Pose;
+use crate::tracking::monocular::InitialisationWait;
 use crate::tracking::plausibility::PoseCheck;
 
 /// The tracker's state.
@@ -55,6 +56,11 @@ pub struct StageCounts {
     pub after_homography: usize,
     /// PnP inliers.
     pub pnp_inliers: usize,
+    /// Monocular: candidate points tracked without a position yet (initialisation or the
+    /// newest keyframe's).
+    pub candidates: usize,
+    /// Monocular: candidates triangulated on this frame.
+    pub triangulated: usize,
 }
 
 /// Nanoseconds spent in each stage of one frame (from the caller's
@@ -97,4 +103,6 @@ pub struct FrameOutput {
     /// The plausibility check of the tracked pose (all zero when the frame was not tracked
     /// by flow and PnP: initialisation, relocalisation, or a failure before the check).
     pub check: PoseCheck,
+    /// Monocular, while initialising: why no map was made on this frame (`None` otherwise).
+    pub initialisation: Option<InitialisationWait>,
 }

@@ -1,6 +1,7 @@
 //! Every buffer the tracker uses, in one struct the caller owns (embassy-net's
 //! `StackResources` is the model): a `static` on firmware, a `Box` on a host.
 
+use crate::tracking::monocular::PendingPoints;
 use heapless::Vec;
 
 use crate::features::extractor::extractor_scratch_bytes;
@@ -43,6 +44,8 @@ pub(crate) struct TrackerBuffers<const N: usize, const K: usize, const C: usize>
     pub descriptors: Vec<FrameDescriptor, N>,
     /// Dynamic-point rejection: its scratch and what it did on the last frame.
     pub dynamic: DynamicState<N>,
+    /// Monocular: the candidate points not yet triangulated.
+    pub pending: PendingPoints<N>,
 }
 
 /// Every buffer of a tracker: its fixed-capacity state (`N` points per keyframe, `K`
@@ -89,6 +92,7 @@ impl<const N: usize, const K: usize, const C: usize, S: AsMut<[u8]>> TrackerReso
                 usable: Vec::new(),
                 descriptors: Vec::new(),
                 dynamic: DynamicState::new(),
+                pending: PendingPoints::new(),
             },
             pixels,
         }

@@ -37,7 +37,10 @@ use crate::tracking::dynamic::{
 };
 use crate::tracking::flow::track_flow;
 use crate::tracking::gate::gate;
-use crate::tracking::keyframe::{create_keyframe, need_new_keyframe, Keyframe, KeyframeSource};
+use crate::tracking::keyframe::{
+    create_keyframe, need_new_keyframe, track_keyframe_points, Keyframe, KeyframeSource,
+};
+use crate::tracking::monocular::{describe_at, InitialisationWait};
 use crate::tracking::output::{FrameOutput, StageCounts, StageTimes, TrackingState};
 use crate::tracking::plausibility::{check_pose, CheckInput, PoseCheck};
 use crate::tracking::pose::{pose_accepted, solve_pose};
@@ -258,6 +261,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         self.buf.keyframes.clear();
         self.buf.correspondences.clear();
         self.buf.keypoints.clear();
+        self.buf.pending.clear();
         self.state = TrackingState::Initialising;
         self.camera_from_world = Pose::IDENTITY;
         self.motion = MotionModel::UNKNOWN;
@@ -339,6 +343,8 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
                 return Err(Error::SizeMismatch);
             }
         }
+        // A monocular tracker ignores depth.
+        let depth = depth.filter(|_| !self.cfg.monocular.enabled);
         core::mem::swap(&mut self.prev, &mut self.cur);
         rebuild(&mut self.cur)?;
         let t1 = clock.now_ns();
@@ -348,7 +354,25 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
             .dynamic
             .begin_frame(self.cfg.width, self.cfg.height, &self.cfg.dynamic);
         let mut keyframe = false;
+        let mut initialisation = None;
         let pose = match self.state {
+            TrackingState::Initialising if self.cfg.monocular.enabled => {
+                let started = self.initialise_monocular(&mut counts);
+                times.keyframe_ns = clock.now_ns().saturating_sub(t1);
+                match started {
+                    Ok(cfw) => {
+                        keyframe = true;
+                        self.camera_from_world = cfw;
+                        self.motion = MotionModel::UNKNOWN;
+                        self.state = TrackingState::Tracking;
+                        Some(cfw)
+                    }
+                    Err(wait) => {
+                        initialisation = Some(wait);
+                        None
+                    }
+                }
+            }
             TrackingState::Initialising => {
                 let made = match depth {
                     Some(d) => self.create_keyframe(d, Pose::IDENTITY, prior, &mut counts),
@@ -375,7 +399,9 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
                         self.camera_from_world = cfw;
                         self.motion = MotionModel::UNKNOWN;
                         self.state = TrackingState::Relocalised;
-                        if let Some(d) = depth {
+                        if self.cfg.monocular.enabled {
+                            keyframe = self.create_monocular_keyframe(cfw.inverse(), &mut counts);
+                        } else if let Some(d) = depth {
                             keyframe = self.create_keyframe(d, cfw.inverse(), prior, &mut counts);
                         }
                         Some(cfw)
@@ -402,6 +428,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
             times,
             keyframe,
             check,
+            initialisation,
         })
     }
 
@@ -445,7 +472,18 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         self.camera_from_world = cfw;
         self.state = TrackingState::Tracking;
         let t = clock.now_ns();
-        if let Some(d) = depth {
+        if self.cfg.monocular.enabled {
+            counts.triangulated = self.triangulate_candidates();
+            if need_new_keyframe(
+                &self.cfg.keyframe,
+                self.buf.keyframes.newest(),
+                &self.camera_from_world,
+                counts.pnp_inliers,
+            ) {
+                *keyframe = self.create_monocular_keyframe(cfw.inverse(), counts);
+            }
+            counts.candidates = self.buf.pending.len();
+        } else if let Some(d) = depth {
             if need_new_keyframe(
                 &self.cfg.keyframe,
                 self.buf.keyframes.newest(),
@@ -493,6 +531,15 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         counts.to_track = set.len();
         let t0 = clock.now_ns();
         counts.tracked = track_flow(&self.prev, &self.cur, &cfg.lk, set).ok()?;
+        if cfg.monocular.enabled {
+            let pending = &mut buf.pending;
+            pending.predict_in_place();
+            counts.candidates = track_flow(&self.prev, &self.cur, &cfg.lk, pending.set_mut())
+                .unwrap_or_else(|_| {
+                    pending.clear();
+                    0
+                });
+        }
         let t1 = clock.now_ns();
         times.flow_ns = t1.saturating_sub(t0);
         counts.after_orientation = cull_by_orientation(
@@ -636,6 +683,162 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
             &mut buf.keyframes,
             &mut buf.correspondences,
         )
+    }
+
+    /// Monocular initialisation on this frame: the first view is (re)started here when there
+    /// is none, too few of its candidates are left, or it has waited too long; otherwise its
+    /// candidates are tracked into this frame and the two-view initialisation is tried. On
+    /// success this frame becomes the first keyframe, with the points that triangulated, and
+    /// its pose is returned (the first view is the world's origin).
+    fn initialise_monocular(
+        &mut self,
+        counts: &mut StageCounts,
+    ) -> Result<Pose, InitialisationWait> {
+        let cfg = self.cfg.monocular;
+        let waited = self.frame.wrapping_sub(self.buf.pending.frame());
+        let alive = self.buf.pending.len();
+        if alive < cfg.init_min_points || waited > cfg.init_max_frames {
+            counts.detected = self.detect();
+            let buf = &mut *self.buf;
+            buf.pending
+                .start(&buf.keypoints, &self.cur, self.frame, &[], 0.0, N);
+            counts.candidates = buf.pending.len();
+            return Err(if alive == 0 {
+                InitialisationWait::FirstView
+            } else {
+                InitialisationWait::Restarted
+            });
+        }
+        let buf = &mut *self.buf;
+        buf.pending.predict_in_place();
+        counts.to_track = alive;
+        counts.tracked =
+            track_flow(&self.prev, &self.cur, &self.cfg.lk, buf.pending.set_mut()).unwrap_or(0);
+        counts.candidates = counts.tracked;
+        if counts.tracked < cfg.init_min_points {
+            buf.pending.clear();
+            return Err(InitialisationWait::Restarted);
+        }
+        let start = buf.pending.initialise(&self.camera, &cfg)?;
+        let world_from_camera = start.camera_from_world.inverse();
+        let radius = self.cfg.extractor.orientation_radius_px;
+        buf.keyframes.clear();
+        let Some(kf) = buf.keyframes.push_slot(self.frame, world_from_camera) else {
+            return Err(InitialisationWait::TooFewPoints);
+        };
+        for (mp, px) in buf.pending.initial_points() {
+            if let Some(p) = describe_at(&self.cur, px, mp.level, radius, mp.world) {
+                if kf.points.push(p).is_err() {
+                    break;
+                }
+            }
+        }
+        if kf.points.len() < self.cfg.min_inliers {
+            buf.keyframes.clear();
+            buf.pending.clear();
+            return Err(InitialisationWait::TooFewPoints);
+        }
+        track_keyframe_points(kf, &mut buf.correspondences);
+        counts.triangulated = kf.points.len();
+        self.start_candidates(counts);
+        Ok(start.camera_from_world)
+    }
+
+    /// Monocular: detects this frame's keypoints and makes those away from the newest
+    /// keyframe's points its candidates.
+    fn start_candidates(&mut self, counts: &mut StageCounts) {
+        counts.detected = self.detect();
+        let buf = &mut *self.buf;
+        let Some(kf) = buf.keyframes.newest() else {
+            buf.pending.clear();
+            return;
+        };
+        buf.pending.start(
+            &buf.keypoints,
+            &self.cur,
+            kf.frame,
+            &kf.points,
+            self.cfg.monocular.candidate_spacing_px,
+            N.saturating_sub(kf.points.len()),
+        );
+        counts.candidates = buf.pending.len();
+    }
+
+    /// Monocular: triangulates the newest keyframe's candidates against this frame's pose;
+    /// those that pass join the keyframe and the tracked points. Returns how many joined.
+    fn triangulate_candidates(&mut self) -> usize {
+        let buf = &mut *self.buf;
+        let Some(kf) = buf.keyframes.newest_mut() else {
+            return 0;
+        };
+        buf.pending.triangulate_into(
+            &self.camera,
+            &self.camera_from_world,
+            &self.cfg.monocular.triangulation,
+            kf,
+            &mut buf.correspondences,
+        )
+    }
+
+    /// Monocular: makes a keyframe of the current frame at `world_from_camera` from the points
+    /// tracked into it (each keeps its position and is described again where this frame sees
+    /// it, on its level in the newest keyframe), then takes new candidates. Returns false (and
+    /// keeps the previous keyframe) when fewer than `min_inliers` points can be described.
+    fn create_monocular_keyframe(
+        &mut self,
+        world_from_camera: Pose,
+        counts: &mut StageCounts,
+    ) -> bool {
+        let radius = self.cfg.extractor.orientation_radius_px;
+        let buf = &mut *self.buf;
+        let level_of = |i: u16| {
+            buf.keyframes
+                .newest()
+                .and_then(|k| k.points.get(usize::from(i)))
+                .map_or(0, |p| p.level)
+        };
+        // First pass: which points can be described here, so that the keyframe is only
+        // written when there are enough.
+        let set = &buf.correspondences;
+        buf.usable.clear();
+        let mut levels: heapless::Vec<u8, N> = heapless::Vec::new();
+        for ((&i, &px), &w) in set
+            .landmarks()
+            .iter()
+            .zip(set.current_pixels())
+            .zip(set.world_points())
+        {
+            let level = level_of(i);
+            let ok = describe_at(&self.cur, px, level, radius, w).is_some();
+            let _ = buf.usable.push(ok);
+            let _ = levels.push(level);
+        }
+        if buf.usable.iter().filter(|&&u| u).count() < self.cfg.min_inliers {
+            return false;
+        }
+        let Some(kf) = buf.keyframes.push_slot(self.frame, world_from_camera) else {
+            return false;
+        };
+        for ((((&px, &w), &ok), &level), _) in set
+            .current_pixels()
+            .iter()
+            .zip(set.world_points())
+            .zip(buf.usable.iter())
+            .zip(levels.iter())
+            .zip(set.landmarks())
+        {
+            if !ok {
+                continue;
+            }
+            if let Some(p) = describe_at(&self.cur, px, level, radius, w) {
+                if kf.points.push(p).is_err() {
+                    break;
+                }
+            }
+        }
+        track_keyframe_points(kf, &mut buf.correspondences);
+        self.start_candidates(counts);
+        true
     }
 
     /// Marks the newest keyframe's points that the dynamic-point rejection found moving on

@@ -149,6 +149,11 @@ struct RunArgs {
     /// refined poses, each frame placed by its keyframe's final pose (as ORB-SLAM2 writes it).
     #[arg(long, value_enum)]
     backend: Option<BackendArg>,
+    /// Track with one camera: points are triangulated (two-view initialisation, then new
+    /// points from each keyframe), any depth images are ignored, and the ATE is aligned in
+    /// Sim(3). A folder without depth images (KITTI) is always tracked this way.
+    #[arg(long)]
+    mono: bool,
     /// Start at this frame of the dataset (numbered from 0); `--frames` counts from it.
     #[arg(long, value_name = "N", default_value_t = 0)]
     first_frame: usize,
@@ -608,6 +613,7 @@ fn run(args: &RunArgs) -> Result<()> {
             save: args.save_map.clone(),
         },
         first_frame: args.first_frame,
+        monocular: args.mono,
     };
     let summary =
         platform::run::run_dataset(&dataset, &options, &mut |i, _| bar.set_position(i as u64))?;
@@ -707,6 +713,9 @@ fn run(args: &RunArgs) -> Result<()> {
             summary.lost(),
             summary.keyframes.len()
         );
+        if summary.monocular {
+            s += &monocular_line(&summary);
+        }
         match &summary.backend {
             Some(b) => {
                 s += &format!(
@@ -771,8 +780,13 @@ fn run(args: &RunArgs) -> Result<()> {
         }
         match &summary.report {
             Some(r) => {
+                let alignment = if summary.monocular {
+                    format!("ATE (Sim(3), scale {:.4})", r.ate.alignment.scale)
+                } else {
+                    "ATE (SE(3))".to_string()
+                };
                 s += &format!(
-                    "ATE (SE(3))       rmse {:.4} m, mean {:.4} m, max {:.4} m over {} pairs\nRPE (1 frame)     trans rmse {:.4} m, rot rmse {:.3} deg\n",
+                    "{alignment:<18}rmse {:.4} m, mean {:.4} m, max {:.4} m over {} pairs\nRPE (1 frame)     trans rmse {:.4} m, rot rmse {:.3} deg\n",
                     r.ate.stats.rmse,
                     r.ate.stats.mean,
                     r.ate.stats.max,
@@ -936,6 +950,33 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE
+        }
+    }
+}
+
+/// The `monocular` line of `slam run`'s report: where the two-view initialisation happened,
+/// or why it has not.
+fn monocular_line(summary: &platform::run::RunSummary) -> String {
+    let first = summary
+        .frames
+        .iter()
+        .find(|f| f.output.world_from_camera.is_some());
+    match first {
+        Some(f) => format!(
+            "monocular         initialised at frame {} with {} points (scale arbitrary: the first map's median depth is 1)\n",
+            f.index, f.output.counts.triangulated
+        ),
+        None => {
+            let last = summary
+                .frames
+                .iter()
+                .rev()
+                .find_map(|f| f.output.initialisation)
+                .map_or("no frame", |w| w.name());
+            format!(
+                "monocular         still initialising after {} frames (the last: {last}): no pose, no map\n",
+                summary.frames.len()
+            )
         }
     }
 }
