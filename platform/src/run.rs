@@ -529,7 +529,7 @@ pub fn write_outputs(summary: &RunSummary, out: &Path) -> Result<Vec<PathBuf>> {
     staged.write(&traj, summary.trajectory.to_tum_string().as_bytes())?;
     staged.write(&kf, summary.keyframes.to_tum_string().as_bytes())?;
     let mut csv = String::from(
-        "frame,stamp,state,keyframe,detected,to_track,tracked,after_orientation,after_prior,after_voting,after_epipolar,after_homography,pnp_inliers,fundamental_iterations,on_mask,removed,removed_on_mask,pyramid_ms,flow_ms,cull_ms,voting_ms,ransac_ms,pnp_ms,keyframe_ms,total_ms\n",
+        "frame,stamp,state,keyframe,detected,to_track,tracked,after_orientation,after_prior,after_voting,after_epipolar,after_homography,pnp_inliers,fundamental_iterations,on_mask,removed,removed_on_mask,pyramid_ms,flow_ms,cull_ms,voting_ms,ransac_ms,pnp_ms,keyframe_ms,total_ms,candidates,triangulated,initialisation\n",
     );
     for f in &summary.frames {
         let (c, t) = (&f.output.counts, &f.output.times);
@@ -545,7 +545,7 @@ pub fn write_outputs(summary: &RunSummary, out: &Path) -> Result<Vec<PathBuf>> {
         };
         let _ = writeln!(
             csv,
-            "{},{:.6},{:?},{},{},{},{},{},{},{},{},{},{},{},{on_mask},{removed},{removed_on_mask},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
+            "{},{:.6},{:?},{},{},{},{},{},{},{},{},{},{},{},{on_mask},{removed},{removed_on_mask},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{},{},{}",
             f.index,
             f.stamp,
             f.output.state,
@@ -567,7 +567,10 @@ pub fn write_outputs(summary: &RunSummary, out: &Path) -> Result<Vec<PathBuf>> {
             ms(t.ransac_ns),
             ms(t.pnp_ns),
             ms(t.keyframe_ns),
-            f.seconds * 1e3
+            f.seconds * 1e3,
+            c.candidates,
+            c.triangulated,
+            f.output.initialisation.map_or("", |w| w.name()),
         );
     }
     staged.write(&stats, csv.as_bytes())?;

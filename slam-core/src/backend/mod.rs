@@ -402,6 +402,9 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
         report.times.association_ns = t1.saturating_sub(t0);
         report.points = kf.points.len();
         let depths = scratch.association.depths();
+        // A monocular keyframe's depths come from its own triangulation, not a sensor: its
+        // observations have no depth term.
+        let measured = !tracker.config().monocular.enabled;
         let points = kf
             .points
             .iter()
@@ -411,7 +414,7 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
                 landmark: (claim != NO_LANDMARK).then_some(claim),
                 world: mp.world,
                 pixel: mp.pixel.to_f32(),
-                depth_m: z,
+                depth_m: if measured { z } else { 0.0 },
                 level: mp.level,
                 descriptor: mp.descriptor,
                 dynamic_probability: U0F8::ZERO,

@@ -176,6 +176,23 @@ impl<const N: usize> CorrespondenceSet<N> {
         (&self.current_px, &self.predicted_px, &mut self.flow)
     }
 
+    /// Numbers the points `0..len` in their order (after the caller compacted what the
+    /// indices point to the same way).
+    pub(crate) fn renumber(&mut self) {
+        for (k, l) in self.landmark.iter_mut().enumerate() {
+            // At most N <= u16::MAX points.
+            *l = u16::try_from(k).unwrap_or(u16::MAX);
+        }
+    }
+
+    /// Makes each point's current pixel its keyframe pixel (the current frame became the
+    /// keyframe the points are now seen from).
+    pub(crate) fn rebase_keyframe_pixels(&mut self) {
+        for (k, c) in self.keyframe_px.iter_mut().zip(self.current_px.iter()) {
+            *k = *c;
+        }
+    }
+
     /// Takes the flow's results: each point's current pixel becomes where the flow put it,
     /// and its status whether the flow tracked it.
     pub(crate) fn accept_flow(&mut self) {

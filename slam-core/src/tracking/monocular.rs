@@ -38,7 +38,7 @@ use crate::geometry::triangulate::{triangulate, TriangulationConfig, Triangulati
 use crate::geometry::{ransac_homography, Homography, Point2, RansacConfig};
 use crate::image::{FrameAccess, Pyramid};
 use crate::tracking::correspondence::CorrespondenceSet;
-use crate::tracking::keyframe::{Keyframe, MapPoint};
+use crate::tracking::keyframe::{Keyframes, MapPoint};
 
 /// The monocular mode's parameters, each with its default.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -137,16 +137,23 @@ pub(crate) struct TwoViewStart {
     pub points: usize,
 }
 
+/// Views candidates can be found in and triangulated from: the first view of the
+/// initialisation and the recent keyframes. A candidate whose view is retired is dropped.
+pub const MAX_CANDIDATE_VIEWS: usize = 8;
+
 /// Candidate points: seen and described in one view (a keyframe, or the first view of an
-/// initialisation), tracked by flow, without a position until triangulated.
+/// initialisation), tracked by flow, without a position until triangulated against that view.
 #[derive(Debug)]
 pub(crate) struct PendingPoints<const N: usize> {
-    /// How each looked where it was found (`world` unused).
+    /// How each looked in the view it was found in (`world` unused).
     points: Vec<MapPoint, N>,
-    /// Where each is now: `landmark` indexes `points`, `keyframe_px` is where it was found.
+    /// The view each was found in (an index into `views`).
+    view_of: Vec<u8, N>,
+    /// The views: frame and `camera_from_world`, oldest first.
+    views: Vec<(u32, Pose), MAX_CANDIDATE_VIEWS>,
+    /// Where each is now: `landmark` indexes `points`, `keyframe_px` is where the newest
+    /// keyframe (or, while initialising, the first view) saw it.
     set: CorrespondenceSet<N>,
-    /// The frame of that view.
-    frame: u32,
     /// Scratch for the RANSAC inlier masks and the points that triangulate.
     mask_f: Vec<bool, N>,
     mask_h: Vec<bool, N>,
@@ -158,17 +165,20 @@ impl<const N: usize> PendingPoints<N> {
     pub const fn new() -> Self {
         Self {
             points: Vec::new(),
+            view_of: Vec::new(),
+            views: Vec::new(),
             set: CorrespondenceSet::new(),
-            frame: 0,
             mask_f: Vec::new(),
             mask_h: Vec::new(),
             good: Vec::new(),
         }
     }
 
-    /// Drops every candidate.
+    /// Drops every candidate and view.
     pub fn clear(&mut self) {
         self.points.clear();
+        self.view_of.clear();
+        self.views.clear();
         self.set.clear();
     }
 
@@ -177,31 +187,46 @@ impl<const N: usize> PendingPoints<N> {
         self.set.len()
     }
 
-    /// The frame the candidates were found in.
-    pub fn frame(&self) -> u32 {
-        self.frame
+    /// The frame of the oldest view (0 without one).
+    pub fn first_frame(&self) -> u32 {
+        self.views.first().map_or(0, |v| v.0)
     }
 
-    /// Starts again on the `keypoints` of `frame`, leaving out those
-    /// nearer than `spacing_px` to any of `taken` and taking at most `capacity`.
-    pub fn start<F: FrameAccess>(
+    /// Adds the `keypoints` of `frame`, seen from `camera_from_world`, as candidates, leaving
+    /// out those nearer than `spacing_px` to any of `taken` or to a candidate, up to
+    /// `capacity` candidates in all. The current frame becomes the candidates' keyframe
+    /// (their keyframe pixels are their pixels now). When all views are held, the oldest
+    /// view's candidates are dropped first.
+    #[allow(clippy::too_many_arguments)]
+    pub fn add<F: FrameAccess>(
         &mut self,
         keypoints: &[Keypoint],
         pyramid: &Pyramid<'_, F>,
         frame: u32,
+        camera_from_world: Pose,
         taken: &[MapPoint],
         spacing_px: f32,
         capacity: usize,
     ) {
-        self.clear();
-        self.frame = frame;
+        if self.views.is_full() {
+            self.retire_oldest_view();
+        }
+        self.compact();
+        self.set.rebase_keyframe_pixels();
+        let Ok(view) = u8::try_from(self.views.len()) else {
+            return;
+        };
+        if self.views.push((frame, camera_from_world)).is_err() {
+            return;
+        }
         let spacing2 = spacing_px * spacing_px;
         for k in keypoints {
-            if self.points.len() >= capacity {
+            if self.set.len() >= capacity {
                 break;
             }
             let p = Point2::new(k.x, k.y);
-            if taken.iter().any(|t| t.pixel.distance_sq(&p) < spacing2) {
+            let near = |q: &Point2| q.distance_sq(&p) < spacing2;
+            if taken.iter().any(|t| near(&t.pixel)) || self.set.current_pixels().iter().any(near) {
                 continue;
             }
             let Some(descriptor) = keypoint_describable(pyramid, k)
@@ -221,10 +246,53 @@ impl<const N: usize> PendingPoints<N> {
                 descriptor,
                 moving: false,
             };
-            if self.points.push(point).is_err() || !self.set.push(index, p, p, [0.0; 3]) {
+            if self.points.is_full()
+                || self.view_of.is_full()
+                || !self.set.push(index, p, p, [0.0; 3])
+            {
                 break;
             }
+            let _ = self.points.push(point);
+            let _ = self.view_of.push(view);
         }
+    }
+
+    /// Drops the oldest view and its candidates.
+    fn retire_oldest_view(&mut self) {
+        if self.views.is_empty() {
+            return;
+        }
+        self.views.remove(0);
+        let (c, status) = self.set.columns_mut();
+        for (&i, s) in c.landmark.iter().zip(status.iter_mut()) {
+            *s = self.view_of.get(usize::from(i)).is_some_and(|&v| v > 0);
+        }
+        self.set.retain_passed();
+        for v in self.view_of.iter_mut() {
+            *v = v.saturating_sub(1);
+        }
+    }
+
+    /// Renumbers the candidates still tracked `0..len` in set order, so that `points` and
+    /// `view_of` hold only them (the set keeps its points in the order they were added, so
+    /// each moves down or stays).
+    fn compact(&mut self) {
+        let mut kept = 0;
+        for &i in self.set.landmarks() {
+            let i = usize::from(i);
+            if let (Some(&p), Some(&v)) = (self.points.get(i), self.view_of.get(i)) {
+                if let (Some(dp), Some(dv)) =
+                    (self.points.get_mut(kept), self.view_of.get_mut(kept))
+                {
+                    *dp = p;
+                    *dv = v;
+                    kept += 1;
+                }
+            }
+        }
+        self.points.truncate(kept);
+        self.view_of.truncate(kept);
+        self.set.renumber();
     }
 
     /// The correspondence set of the candidates, for the flow.
@@ -365,23 +433,39 @@ impl<const N: usize> PendingPoints<N> {
             .filter_map(|((&i, &px), _)| Some((*self.points.get(usize::from(i))?, px)))
     }
 
-    /// Triangulates the candidates found in `keyframe` (which must be the view they were found
-    /// in) against the current camera `camera_from_world`; each that passes joins the
-    /// keyframe's points and `set`. Candidates that fail for any reason but too little
-    /// parallax are dropped. Returns how many joined.
-    pub fn triangulate_into(
+    /// After a successful [`PendingPoints::initialise`]: drops the points that triangulated
+    /// (they became the first keyframe's).
+    pub fn drop_initial_points(&mut self) {
+        let (_, status) = self.set.columns_mut();
+        for (s, &g) in status.iter_mut().zip(self.good.iter()) {
+            *s = !g;
+        }
+        self.set.retain_passed();
+    }
+
+    /// Triangulates each candidate between the view it was found in (the pose of that
+    /// keyframe in `keyframes` when it is still held, for the back end may have moved it)
+    /// and the current camera `camera_from_world`; each that passes joins `newest` (the
+    /// newest keyframe, seen there at its keyframe pixel) and `set`. Candidates that fail
+    /// for any reason but too little parallax are dropped. Returns how many joined.
+    pub fn triangulate_into<const K: usize>(
         &mut self,
         camera: &PinholeCamera,
         camera_from_world: &Pose,
         cfg: &TriangulationConfig,
-        keyframe: &mut Keyframe<N>,
+        keyframes: &mut Keyframes<N, K>,
         set: &mut CorrespondenceSet<N>,
     ) -> usize {
-        if keyframe.frame != self.frame {
-            self.clear();
-            return 0;
+        let mut poses = [Pose::IDENTITY; MAX_CANDIDATE_VIEWS];
+        for (p, &(frame, stored)) in poses.iter_mut().zip(self.views.iter()) {
+            *p = keyframes
+                .iter()
+                .find(|k| k.frame == frame)
+                .map_or(stored, |k| k.world_from_camera.inverse());
         }
-        let birth = keyframe.world_from_camera.inverse();
+        let Some(newest) = keyframes.newest_mut() else {
+            return 0;
+        };
         let mut joined = 0;
         let (c, status) = self.set.columns_mut();
         for (((&index, kpx), px), s) in c
@@ -391,10 +475,18 @@ impl<const N: usize> PendingPoints<N> {
             .zip(c.current_px)
             .zip(status.iter_mut())
         {
+            let i = usize::from(index);
+            let (Some(seen), Some(birth)) = (
+                self.points.get(i),
+                self.view_of.get(i).and_then(|&v| poses.get(usize::from(v))),
+            ) else {
+                *s = false;
+                continue;
+            };
             let t = triangulate(
                 camera,
-                &birth,
-                kpx.to_f32(),
+                birth,
+                seen.pixel.to_f32(),
                 camera_from_world,
                 px.to_f32(),
                 cfg,
@@ -404,15 +496,13 @@ impl<const N: usize> PendingPoints<N> {
                 Err(_) => *s = false,
                 Ok(t) => {
                     *s = false;
-                    let Some(seen) = self.points.get(usize::from(index)) else {
-                        continue;
-                    };
-                    let Ok(new_index) = u16::try_from(keyframe.points.len()) else {
+                    let Ok(new_index) = u16::try_from(newest.points.len()) else {
                         continue;
                     };
                     let mut p = *seen;
                     p.world = t.world;
-                    if keyframe.points.push(p).is_ok() && set.push(new_index, *kpx, *px, t.world) {
+                    p.pixel = *kpx;
+                    if newest.points.push(p).is_ok() && set.push(new_index, *kpx, *px, t.world) {
                         joined += 1;
                     }
                 }

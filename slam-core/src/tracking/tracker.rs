@@ -695,13 +695,21 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         counts: &mut StageCounts,
     ) -> Result<Pose, InitialisationWait> {
         let cfg = self.cfg.monocular;
-        let waited = self.frame.wrapping_sub(self.buf.pending.frame());
+        let waited = self.frame.wrapping_sub(self.buf.pending.first_frame());
         let alive = self.buf.pending.len();
         if alive < cfg.init_min_points || waited > cfg.init_max_frames {
             counts.detected = self.detect();
             let buf = &mut *self.buf;
-            buf.pending
-                .start(&buf.keypoints, &self.cur, self.frame, &[], 0.0, N);
+            buf.pending.clear();
+            buf.pending.add(
+                &buf.keypoints,
+                &self.cur,
+                self.frame,
+                Pose::IDENTITY,
+                &[],
+                0.0,
+                N,
+            );
             counts.candidates = buf.pending.len();
             return Err(if alive == 0 {
                 InitialisationWait::FirstView
@@ -740,23 +748,27 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         }
         track_keyframe_points(kf, &mut buf.correspondences);
         counts.triangulated = kf.points.len();
-        self.start_candidates(counts);
+        // The points with too little parallax yet stay candidates of the first view.
+        buf.pending.drop_initial_points();
+        self.add_candidates(counts);
         Ok(start.camera_from_world)
     }
 
-    /// Monocular: detects this frame's keypoints and makes those away from the newest
-    /// keyframe's points its candidates.
-    fn start_candidates(&mut self, counts: &mut StageCounts) {
+    /// Monocular: detects this frame's keypoints and adds those away from the newest
+    /// keyframe's points and from the candidates as candidates; this frame is the newest
+    /// keyframe.
+    fn add_candidates(&mut self, counts: &mut StageCounts) {
         counts.detected = self.detect();
         let buf = &mut *self.buf;
         let Some(kf) = buf.keyframes.newest() else {
             buf.pending.clear();
             return;
         };
-        buf.pending.start(
+        buf.pending.add(
             &buf.keypoints,
             &self.cur,
             kf.frame,
+            kf.world_from_camera.inverse(),
             &kf.points,
             self.cfg.monocular.candidate_spacing_px,
             N.saturating_sub(kf.points.len()),
@@ -768,14 +780,11 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
     /// those that pass join the keyframe and the tracked points. Returns how many joined.
     fn triangulate_candidates(&mut self) -> usize {
         let buf = &mut *self.buf;
-        let Some(kf) = buf.keyframes.newest_mut() else {
-            return 0;
-        };
         buf.pending.triangulate_into(
             &self.camera,
             &self.camera_from_world,
             &self.cfg.monocular.triangulation,
-            kf,
+            &mut buf.keyframes,
             &mut buf.correspondences,
         )
     }
@@ -837,7 +846,7 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
             }
         }
         track_keyframe_points(kf, &mut buf.correspondences);
-        self.start_candidates(counts);
+        self.add_candidates(counts);
         true
     }
 
