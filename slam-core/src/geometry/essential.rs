@@ -5,15 +5,17 @@
 //! with `t = +-u_3` (Hartley and Zisserman, Result 9.19); the right one is the one that puts
 //! the points in front of both cameras. [`recover_pose`] triangulates every inlier with each
 //! of the four ([`triangulate`]) and takes the one with the most points that pass, as
-//! OpenCV's `recoverPose` and ORB-SLAM's `ReconstructF` do. The translation has unit length:
-//! two views fix the motion only up to scale.
+//! OpenCV's `recoverPose` and ORB-SLAM's `ReconstructF` do. A point counts for a motion when
+//! it is consistent with it (in front of both cameras, reprojected within the threshold),
+//! whatever its parallax; the points it marks as good also have the smallest parallax. The
+//! translation has unit length: two views fix the motion only up to scale.
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use crate::geometry::camera::PinholeCamera;
 use crate::geometry::fundamental::Fundamental;
 use crate::geometry::se3::Pose;
-use crate::geometry::triangulate::{triangulate, TriangulationConfig};
+use crate::geometry::triangulate::{triangulate, TriangulationConfig, TriangulationFailure};
 use crate::geometry::Point2;
 
 /// The essential matrix `K^T F K` of `f` for two views with the intrinsics of `camera`.
@@ -56,16 +58,19 @@ pub struct RecoveredPose {
     /// The second camera's pose in the first camera's frame, as `camera_from_world` with the
     /// first camera as the world (unit translation).
     pub b_from_a: Pose,
-    /// Points triangulated by it that pass every check.
-    pub good: usize,
+    /// Points consistent with it (every check but the parallax).
+    pub consistent: usize,
     /// The same count for the next-best of the four motions.
     pub second_best: usize,
+    /// Points that also have the smallest parallax (those marked good).
+    pub good: usize,
 }
 
-/// Chooses among the four motions of `e` the one under which the most inlier correspondences
-/// `a[i] -> b[i]` (pixels; `inliers[i]`) triangulate in front of both cameras within `cfg`,
-/// and marks those points in `good` (cleared first). `None` when `e` does not decompose, no
-/// motion has a good point, or the slices differ in length.
+/// Chooses among the four motions of `e` the one with which the most inlier correspondences
+/// `a[i] -> b[i]` (pixels; `inliers[i]`) are consistent ([`triangulate`] passes or fails only
+/// for low parallax), and marks in `good` (cleared first) those that triangulate with every
+/// check of `cfg`. `None` when `e` does not decompose, no motion has a consistent point, or
+/// the slices differ in length.
 pub fn recover_pose(
     e: &Matrix3<f32>,
     camera: &PinholeCamera,
@@ -80,21 +85,28 @@ pub fn recover_pose(
         return None;
     }
     let candidates = decompose_essential(e)?;
+    // (consistent, good) of a motion, marking the good points in `mark`.
     let count = |m: &Pose, mut mark: Option<&mut [bool]>| {
-        let mut good = 0;
+        let (mut consistent, mut good) = (0, 0);
         for (i, ((pa, pb), &inlier)) in a.iter().zip(b).zip(inliers).enumerate() {
-            let ok = inlier
-                && triangulate(camera, &Pose::IDENTITY, pa.to_f32(), m, pb.to_f32(), cfg).is_ok();
+            let t = inlier
+                .then(|| triangulate(camera, &Pose::IDENTITY, pa.to_f32(), m, pb.to_f32(), cfg));
+            let (c, g) = match t {
+                Some(Ok(_)) => (true, true),
+                Some(Err(TriangulationFailure::LowParallax)) => (true, false),
+                _ => (false, false),
+            };
             if let Some(flag) = mark.as_deref_mut().and_then(|g| g.get_mut(i)) {
-                *flag = ok;
+                *flag = g;
             }
-            good += usize::from(ok);
+            consistent += usize::from(c);
+            good += usize::from(g);
         }
-        good
+        (consistent, good)
     };
     let mut counts = [0usize; 4];
     for (c, m) in counts.iter_mut().zip(candidates.iter()) {
-        *c = count(m, None);
+        *c = count(m, None).0;
     }
     let (best, &best_count) = counts.iter().enumerate().max_by_key(|(_, &c)| c)?;
     if best_count == 0 {
@@ -108,11 +120,12 @@ pub fn recover_pose(
         .max()
         .unwrap_or(0);
     let b_from_a = *candidates.get(best)?;
-    count(&b_from_a, Some(good));
+    let (_, good_count) = count(&b_from_a, Some(good));
     Some(RecoveredPose {
         b_from_a,
-        good: best_count,
+        consistent: best_count,
         second_best,
+        good: good_count,
     })
 }
 
@@ -155,7 +168,8 @@ mod tests {
         let cfg = TriangulationConfig::default();
         let r = recover_pose(&e, &camera, &a, &b, &inliers, &cfg, &mut good)
             .expect("the true motion puts the points in front of both cameras");
-        assert!(r.good >= 60 && r.second_best < r.good / 2, "{r:?}");
+        assert!(r.good >= 60 && r.consistent >= r.good, "{r:?}");
+        assert!(r.second_best < r.consistent / 2, "{r:?}");
         let t = truth.translation.normalize();
         assert!((r.b_from_a.translation - t).norm() < 0.02, "{r:?}");
         let dr = (r.b_from_a.rotation.inverse() * truth.rotation).matrix() - Matrix3::identity();

@@ -6,8 +6,13 @@
 //! The point is the midpoint of the shortest segment between the two viewing rays: with ray
 //! origins `o_a`, `o_b` and unit directions `d_a`, `d_b` (world frame), the ray parameters
 //! `s`, `t` solve the 2x2 normal equations of `min |o_a + s d_a - o_b - t d_b|^2`. It is
-//! undefined when the rays are parallel (the determinant `1 - (d_a . d_b)^2` vanishes), which
-//! the parallax check refuses first.
+//! undefined when the rays are parallel (the determinant `1 - (d_a . d_b)^2` vanishes).
+//!
+//! The checks run in ORB-SLAM's order (`CheckRT`): in front of both cameras, unless the rays
+//! are within [`NEAR_INFINITE_COS`] of parallel (a point that far away can land behind a
+//! camera by noise alone); then the reprojection in both images; then the parallax. So a
+//! [`TriangulationFailure::LowParallax`] point is consistent with the two poses, only too far
+//! away for its depth to be known.
 // `!(a < b)` is meant: a NaN must fail every check.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
@@ -15,6 +20,10 @@ use nalgebra::{ComplexField, Vector3};
 
 use crate::geometry::camera::PinholeCamera;
 use crate::geometry::se3::Pose;
+
+/// Rays nearer to parallel than this cosine (0.36 degrees apart) see a point so far away
+/// that its side of the cameras is not checked. ORB-SLAM's `0.99998`.
+pub const NEAR_INFINITE_COS: f32 = 0.99998;
 
 /// What a triangulated point must satisfy.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,7 +58,8 @@ impl TriangulationConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum TriangulationFailure {
-    /// The rays are nearer to parallel than the smallest parallax.
+    /// The observations agree with the poses, but the rays are nearer to parallel than the
+    /// smallest parallax (or exactly parallel): the depth is unknown.
     LowParallax,
     /// The point is behind (or at) one of the cameras.
     Behind,
@@ -85,7 +95,7 @@ pub fn triangulate(
     let db = wb.rotation * Vector3::from(camera.bearing(pixel_b));
     let (oa, ob) = (wa.translation, wb.translation);
     let c = da.dot(&db);
-    if !(c < cfg.max_parallax_cos()) {
+    if !(c < 1.0 - 1e-9) {
         return Err(TriangulationFailure::LowParallax);
     }
     // min |oa + s da - ob - t db|^2: [1 -c; c -1] [s t]^T = [-(oa-ob).da, -(oa-ob).db].
@@ -97,7 +107,26 @@ pub fn triangulate(
     let world = (oa + da * s + ob + db * t) * 0.5;
     let xa = camera_from_world_a.transform(&world);
     let xb = camera_from_world_b.transform(&world);
-    let (Some(ua), Some(ub)) = (camera.project(xa.into()), camera.project(xb.into())) else {
+    // The parallax at the point (the rays from the two centres), as ORB-SLAM measures it.
+    let (ra, rb) = (world - oa, world - ob);
+    let parallax_cos = ra.dot(&rb) / (ra.norm() * rb.norm());
+    let in_front = xa.z > 0.0 && xb.z > 0.0;
+    if parallax_cos < NEAR_INFINITE_COS && !in_front {
+        return Err(TriangulationFailure::Behind);
+    }
+    // A near-infinite point behind a camera is checked as a point at infinity: each image
+    // must see it along the other camera's ray.
+    let pixel_of = |cfw: &Pose, x: Vector3<f32>, other_ray: Vector3<f32>| {
+        let p = if x.z > 0.0 {
+            x
+        } else {
+            cfw.rotation * other_ray
+        };
+        camera.project(p.into())
+    };
+    let ua = pixel_of(camera_from_world_a, xa, db);
+    let ub = pixel_of(camera_from_world_b, xb, da);
+    let (Some(ua), Some(ub)) = (ua, ub) else {
         return Err(TriangulationFailure::Behind);
     };
     let err = |u: [f32; 2], m: [f32; 2]| {
@@ -108,9 +137,9 @@ pub fn triangulate(
     if !(err(ua, pixel_a) <= max2 && err(ub, pixel_b) <= max2) {
         return Err(TriangulationFailure::Reprojection);
     }
-    // The parallax at the point (the rays from the two centres), as ORB-SLAM measures it.
-    let (ra, rb) = (world - oa, world - ob);
-    let parallax_cos = ra.dot(&rb) / (ra.norm() * rb.norm());
+    if !(parallax_cos < cfg.max_parallax_cos()) {
+        return Err(TriangulationFailure::LowParallax);
+    }
     Ok(Triangulated {
         world: world.into(),
         parallax_cos,

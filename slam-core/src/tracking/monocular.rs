@@ -13,8 +13,9 @@
 //!   the motion ([`recover_pose`]): the one of its four under which the most points
 //!   triangulate in front of both cameras with at least
 //!   [`TriangulationConfig::min_parallax_deg`] of parallax. It is taken only when at least
-//!   [`MonocularConfig::init_min_points`] points pass and the next-best motion has fewer than
-//!   [`MonocularConfig::max_ambiguity`] times as many. The scale is then set so that the
+//!   [`MonocularConfig::init_min_points`] points pass, the motion is consistent with
+//!   [`MonocularConfig::min_consistent_fraction`] of the matrix's inliers, and the next-best
+//!   motion with fewer than [`MonocularConfig::max_ambiguity`] times as many. The scale is then set so that the
 //!   points' median depth in the first camera is 1: a monocular map has no metric scale.
 //! - **Tracking**: PnP on the points with a position, as with depth. The candidates detected
 //!   at the newest keyframe are tracked beside them and triangulated, keyframe ray against
@@ -63,6 +64,11 @@ pub struct MonocularConfig {
     /// The next-best motion of the essential matrix may triangulate at most this fraction of
     /// the best one's points. Default 0.7 (ORB-SLAM's).
     pub max_ambiguity: f32,
+    /// Fewest of the fundamental matrix's inliers the chosen motion must be consistent with
+    /// (in front of both cameras, reprojected within the threshold). Default 0.9 (ORB-SLAM's):
+    /// a matrix fitted to a rotation, or to noise, decomposes into motions that explain
+    /// far fewer.
+    pub min_consistent_fraction: f32,
     /// RANSAC on the fundamental matrix (Sampson distance; default 1.5 px, 200 samples).
     pub fundamental: RansacConfig,
     /// RANSAC on the homography (transfer error; default 3 px, 200 samples).
@@ -82,6 +88,7 @@ impl Default for MonocularConfig {
             init_max_frames: 40,
             homography_ratio: 0.45,
             max_ambiguity: 0.7,
+            min_consistent_fraction: 0.9,
             fundamental: RansacConfig {
                 threshold_px: 1.5,
                 ..RansacConfig::default()
@@ -108,6 +115,8 @@ pub enum InitialisationWait {
     TooFewPoints,
     /// Two of the essential matrix's motions explain the points nearly equally well.
     Ambiguous,
+    /// The best motion is consistent with too few of the fundamental matrix's inliers.
+    Inconsistent,
     /// Too few candidates tracked, or the wait too long: the first view starts again.
     Restarted,
 }
@@ -122,6 +131,7 @@ impl InitialisationWait {
             InitialisationWait::NoModel => "no fundamental matrix",
             InitialisationWait::TooFewPoints => "too few points triangulated",
             InitialisationWait::Ambiguous => "ambiguous motion",
+            InitialisationWait::Inconsistent => "motion inconsistent with the points",
             InitialisationWait::Restarted => "restarted",
         }
     }
@@ -370,12 +380,16 @@ impl<const N: usize> PendingPoints<N> {
             &mut self.good,
         )
         .ok_or(InitialisationWait::NoModel)?;
+        // The counts are below 2^24, so they convert to f32 exactly.
+        if r.second_best as f32 > cfg.max_ambiguity * r.consistent as f32 {
+            return Err(InitialisationWait::Ambiguous);
+        }
+        let inliers = self.mask_f.iter().filter(|&&m| m).count();
+        if (r.consistent as f32) < cfg.min_consistent_fraction * inliers as f32 {
+            return Err(InitialisationWait::Inconsistent);
+        }
         if r.good < cfg.init_min_points {
             return Err(InitialisationWait::TooFewPoints);
-        }
-        // The counts are below 2^24, so they convert to f32 exactly.
-        if r.second_best as f32 > cfg.max_ambiguity * r.good as f32 {
-            return Err(InitialisationWait::Ambiguous);
         }
         // Triangulate again with the chosen motion, then scale to a median depth of 1.
         let mut depths: Vec<f32, N> = Vec::new();
