@@ -690,6 +690,8 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
     /// candidates are tracked into this frame and the two-view initialisation is tried. On
     /// success this frame becomes the first keyframe, with the points that triangulated, and
     /// its pose is returned (the first view is the world's origin).
+    // Out of line: the RGB-D firmware never runs it, and must not pay for its stack.
+    #[inline(never)]
     fn initialise_monocular(
         &mut self,
         counts: &mut StageCounts,
@@ -757,6 +759,8 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
     /// Monocular: detects this frame's keypoints and adds those away from the newest
     /// keyframe's points and from the candidates as candidates; this frame is the newest
     /// keyframe.
+    // Out of line: the RGB-D firmware never runs it, and must not pay for its stack.
+    #[inline(never)]
     fn add_candidates(&mut self, counts: &mut StageCounts) {
         counts.detected = self.detect();
         let buf = &mut *self.buf;
@@ -778,6 +782,8 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
 
     /// Monocular: triangulates the newest keyframe's candidates against this frame's pose;
     /// those that pass join the keyframe and the tracked points. Returns how many joined.
+    // Out of line: the RGB-D firmware never runs it, and must not pay for its stack.
+    #[inline(never)]
     fn triangulate_candidates(&mut self) -> usize {
         let buf = &mut *self.buf;
         buf.pending.triangulate_into(
@@ -793,6 +799,8 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
     /// tracked into it (each keeps its position and is described again where this frame sees
     /// it, on its level in the newest keyframe), then takes new candidates. Returns false (and
     /// keeps the previous keyframe) when fewer than `min_inliers` points can be described.
+    // Out of line: the RGB-D firmware never runs it, and must not pay for its stack.
+    #[inline(never)]
     fn create_monocular_keyframe(
         &mut self,
         world_from_camera: Pose,
