@@ -294,6 +294,8 @@ pub struct BackendRun<'s, const N: usize> {
     backend: HostBackend<'s, N>,
     closer: Option<Box<HostLoopCloser>>,
     refined: RefinedTrajectory,
+    /// The stamp of every tracker frame processed, by frame number.
+    stamps: HashMap<u32, f64>,
     tally: BackendTally,
     loops: Vec<(f64, f64)>,
     /// Whether loops are closed (a loaded map needs the closer's scratch without it).
@@ -340,6 +342,7 @@ impl<'s, const N: usize> BackendRun<'s, N> {
                 .map_err(|e| crate::Error::data(e.to_string()))?,
             closer,
             refined: RefinedTrajectory::default(),
+            stamps: HashMap::new(),
             tally: BackendTally::default(),
             loops: Vec::new(),
             loop_closing: choice.loop_closing,
@@ -455,7 +458,20 @@ impl<'s, const N: usize> BackendRun<'s, N> {
         if self.anchoring && !self.anchor(tracker, out, stamp) {
             return Ok(());
         }
+        self.stamps.insert(tracker.frame(), stamp);
         if let (Some(p), Some(kf)) = (&out.world_from_camera, tracker.newest_keyframe()) {
+            if out.keyframe {
+                // A keyframe made from an earlier frame (a monocular initialisation's first
+                // view) is posed there, at the keyframe itself.
+                for k in tracker.keyframes().filter(|k| k.frame != kf.frame) {
+                    let at = self.stamps.get(&k.frame).copied();
+                    if let Some(t) = at.filter(|_| self.refined.keyframe_stamp(k.frame).is_none()) {
+                        let w = &k.world_from_camera;
+                        self.refined.frame(t, w, k.frame, w);
+                        self.refined.keyframe_made(k.frame, t);
+                    }
+                }
+            }
             self.refined
                 .frame(stamp, p, kf.frame, &kf.world_from_camera);
             if out.keyframe {

@@ -27,6 +27,8 @@ pub mod local_ba;
 pub mod loop_closing;
 pub mod relocalise;
 
+use crate::geometry::camera::PinholeCamera;
+use crate::tracking::Keyframe;
 use fixed::types::U0F8;
 
 use crate::geometry::se3::Pose;
@@ -358,19 +360,71 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
     }
 
     /// [`Backend::keyframe_made`], with the time of each step read from `clock` into
-    /// [`BackendReport::times`] (the firmware counts instructions with it).
+    /// [`BackendReport::times`] (the firmware counts instructions with it). Keyframes the
+    /// tracker made before the newest since the last call (a monocular initialisation makes
+    /// its first view a keyframe too) are associated and inserted first, oldest first.
     pub fn keyframe_made_timed<const K: usize, const C: usize, F: FrameAccess>(
         &mut self,
         tracker: &mut Tracker<'_, N, K, C, F>,
         clock: &mut impl Clock,
     ) -> Result<BackendReport, Error> {
         let mut report = BackendReport::default();
-        let Some(kf) = tracker.newest_keyframe() else {
+        let Some(newest) = tracker.newest_keyframe().map(|k| k.frame) else {
             return Ok(report);
         };
-        let t0 = clock.now_ns();
+        let mut earlier: heapless::Vec<u32, K> = heapless::Vec::new();
+        for k in tracker.keyframes() {
+            let new = self.newest_frame.is_none_or(|f| k.frame > f);
+            if k.frame != newest && new {
+                let _ = earlier.push(k.frame);
+            }
+        }
         let camera = *tracker.camera();
         let size = (tracker.config().width, tracker.config().height);
+        // A monocular keyframe's depths come from its own triangulation, not a sensor: its
+        // observations have no depth term.
+        let measured = !tracker.config().monocular.enabled;
+        for &frame in earlier.iter() {
+            if let Some(kf) = tracker.keyframes().find(|k| k.frame == frame) {
+                let mut r = BackendReport::default();
+                self.insert_keyframe(kf, &camera, size, measured, &mut NoClock, &mut r)?;
+            }
+        }
+        if let Some(kf) = tracker.newest_keyframe() {
+            self.insert_keyframe(kf, &camera, size, measured, clock, &mut report)?;
+        }
+        let t2 = clock.now_ns();
+        if self.cfg.mode == BackendMode::LocalBundleAdjustment {
+            let ba = local_bundle_adjustment(
+                &mut self.map,
+                &camera,
+                &self.cfg.window,
+                &self.cfg.bundle,
+                &mut self.scratch.bundle,
+                &mut self.scratch.window,
+            );
+            report.local_ba = Some(ba);
+            let t3 = clock.now_ns();
+            report.times.local_ba_ns = t3.saturating_sub(t2);
+            report.keyframes_adjusted = self.write_to_tracker(tracker);
+            report.times.write_back_ns = clock.now_ns().saturating_sub(t3);
+        }
+        Ok(report)
+    }
+
+    /// Associates `kf`'s points with the map's landmarks (searching the run's place in a loaded
+    /// map too) and inserts it, with depth terms when `measured`; the times and counts go
+    /// into `report`.
+    fn insert_keyframe(
+        &mut self,
+        kf: &Keyframe<N>,
+        camera: &PinholeCamera,
+        size: (usize, usize),
+        measured: bool,
+        clock: &mut impl Clock,
+        report: &mut BackendReport,
+    ) -> Result<(), Error> {
+        let t0 = clock.now_ns();
         let scratch = &mut *self.scratch;
         // Where the run is in a loaded map: that keyframe and its most covisible.
         let mut place: heapless::Vec<u32, { MAX_PLACE_NEIGHBOURS + 1 }> = heapless::Vec::new();
@@ -392,7 +446,7 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
         associate(
             &mut self.map,
             kf,
-            &camera,
+            camera,
             size,
             &self.cfg.association,
             &place,
@@ -402,9 +456,6 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
         report.times.association_ns = t1.saturating_sub(t0);
         report.points = kf.points.len();
         let depths = scratch.association.depths();
-        // A monocular keyframe's depths come from its own triangulation, not a sensor: its
-        // observations have no depth term.
-        let measured = !tracker.config().monocular.enabled;
         let points = kf
             .points
             .iter()
@@ -429,24 +480,8 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
             self.loaded_newest,
             report.insert.id,
         );
-        let t2 = clock.now_ns();
-        report.times.insert_ns = t2.saturating_sub(t1);
-        if self.cfg.mode == BackendMode::LocalBundleAdjustment {
-            let ba = local_bundle_adjustment(
-                &mut self.map,
-                &camera,
-                &self.cfg.window,
-                &self.cfg.bundle,
-                &mut scratch.bundle,
-                &mut scratch.window,
-            );
-            report.local_ba = Some(ba);
-            let t3 = clock.now_ns();
-            report.times.local_ba_ns = t3.saturating_sub(t2);
-            report.keyframes_adjusted = self.write_to_tracker(tracker);
-            report.times.write_back_ns = clock.now_ns().saturating_sub(t3);
-        }
-        Ok(report)
+        report.times.insert_ns = clock.now_ns().saturating_sub(t1);
+        Ok(())
     }
 
     /// Looks for a loop closed by the newest keyframe (after [`Backend::keyframe_made`]) and,

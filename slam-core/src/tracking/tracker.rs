@@ -688,8 +688,8 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
     /// Monocular initialisation on this frame: the first view is (re)started here when there
     /// is none, too few of its candidates are left, or it has waited too long; otherwise its
     /// candidates are tracked into this frame and the two-view initialisation is tried. On
-    /// success this frame becomes the first keyframe, with the points that triangulated, and
-    /// its pose is returned (the first view is the world's origin).
+    /// success the first view (the world's origin) and this frame become the first two
+    /// keyframes, with the points that triangulated, and this frame's pose is returned.
     // Out of line: the RGB-D firmware never runs it, and must not pay for its stack.
     #[inline(never)]
     fn initialise_monocular(
@@ -733,6 +733,16 @@ impl<'r, const N: usize, const K: usize, const C: usize, F: FrameAccess> Tracker
         let world_from_camera = start.camera_from_world.inverse();
         let radius = self.cfg.extractor.orientation_radius_px;
         buf.keyframes.clear();
+        // The first view becomes a keyframe too, at the origin, with the points as it saw
+        // them: the back end then refines the first map from both views.
+        let first_view = buf.pending.first_frame();
+        if let Some(kf) = buf.keyframes.push_slot(first_view, Pose::IDENTITY) {
+            for (mp, _) in buf.pending.initial_points() {
+                if kf.points.push(mp).is_err() {
+                    break;
+                }
+            }
+        }
         let Some(kf) = buf.keyframes.push_slot(self.frame, world_from_camera) else {
             return Err(InitialisationWait::TooFewPoints);
         };
