@@ -58,7 +58,9 @@
 //! 4. [`tracking`]: the RGB-D tracker. Its state machine ([`tracking::tracker`]) runs the
 //!    stages of an ordinary frame over a correspondence set (predict, flow, cull by
 //!    orientation, gate, solve the pose), makes keyframes ([`tracking::keyframe`]) and
-//!    relocalises when lost ([`tracking::relocalise`]).
+//!    relocalises when lost ([`tracking::relocalise`]). Without depth
+//!    ([`tracking::MonocularConfig`]) the same tracker initialises from two views and
+//!    triangulates its points ([`tracking::monocular`]).
 //! 5. [`map`]: the occupancy octree ([`map::Octree`]) in a node pool the caller owns, with ray
 //!    and depth-image insertion, queries and OctoMap's `.bt` node stream.
 //!
@@ -66,8 +68,8 @@
 //!
 //! - [`geometry`]: what the layers compute with: pixels ([`geometry::Point2`]), the pinhole
 //!   camera and lens distortion, SE(3) poses, the seeded generator of the RANSAC estimators,
-//!   and the estimators themselves: homography, fundamental matrix, P3P and PnP RANSAC with
-//!   robust refinement.
+//!   and the estimators themselves: homography, fundamental and essential matrix, two-view
+//!   triangulation, P3P and PnP RANSAC with robust refinement.
 //! - [`sensor`]: the hardware boundary, where frames come in: the [`sensor::FrameSource`]
 //!   trait that a board port implements (and [`sensor::LendingFrameSource`] for frames lent in
 //!   place), the board's [`sensor::Clock`], an in-memory source over recorded frames
