@@ -2,7 +2,7 @@
 //! from triangulation instead of the depth image.
 //!
 //! - **Two-view initialisation** (ORB-SLAM's `Initializer`): the first frame's keypoints are
-//!   tracked by flow, as candidate points ([`PendingPoints`]), until their median
+//!   tracked by flow, as candidate points (`PendingPoints`), until their median
 //!   displacement reaches [`MonocularConfig::init_min_flow_px`]. Each frame after that fits a
 //!   fundamental matrix and a homography by RANSAC and scores both with ORB-SLAM's
 //!   chi-square scores (symmetric transfer error for `H`, epipolar distance both ways for
