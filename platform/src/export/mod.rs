@@ -5,4 +5,4 @@ pub mod octomap_bt;
 pub mod plot;
 pub mod ply;
 
-pub use plot::{plot_svg, write_svg, PlotView};
+pub use plot::{line_chart_svg, plot_svg, write_svg, ChartLine, ChartPoint, ChartView, PlotView};

@@ -18,6 +18,10 @@
 //!
 //! Each series is one SVG `<polyline>`; the tests find them by their stroke colours
 //! ([`GT_COLOUR`], [`EST_COLOUR`], [`ERROR_COLOUR`]).
+//!
+//! [`line_chart_svg`] draws lines of values against one axis in the same style (`slam sweep`'s
+//! ATE against the feature cap): colours from [`PALETTE`], solid or dashed, a dot per value and
+//! a bar for its range, a gap where a value is missing.
 
 use std::path::Path;
 
@@ -288,6 +292,199 @@ fn error_view<'a>(area: &Area<'a>, errors: &[(f64, f64)], rmse: f64, span: f64) 
         ))?
         .label(format!("RMSE {rmse:.4} m"))
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RMSE_RGB.stroke_width(1)));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .label_font(("sans-serif", 14))
+        .draw()?;
+    Ok(())
+}
+
+/// Colours of [`line_chart_svg`]'s lines, in turn (matplotlib's first six): blue, red, green,
+/// orange, purple, brown.
+pub const PALETTE: [(u8, u8, u8); 6] = [
+    (0x1F, 0x77, 0xB4),
+    (0xD6, 0x27, 0x28),
+    (0x2C, 0xA0, 0x2C),
+    (0xFF, 0x7F, 0x0E),
+    (0x94, 0x67, 0xBD),
+    (0x8C, 0x56, 0x4B),
+];
+
+/// One point of a [`ChartLine`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChartPoint {
+    /// Abscissa.
+    pub x: f64,
+    /// Ordinate; `None` (no value) breaks the line there and draws nothing.
+    pub y: Option<f64>,
+    /// A range drawn as a vertical bar through the point (for example the smallest and largest
+    /// value behind a mean), when known.
+    pub range: Option<(f64, f64)>,
+}
+
+/// One line of [`line_chart_svg`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChartLine {
+    /// Legend text.
+    pub label: String,
+    /// Stroke colour, RGB.
+    pub colour: (u8, u8, u8),
+    /// Dashed instead of solid.
+    pub dashed: bool,
+    /// The points, in the order they are joined.
+    pub points: Vec<ChartPoint>,
+}
+
+/// What [`line_chart_svg`] drew.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChartView {
+    /// Lines in the legend.
+    pub lines: usize,
+    /// Points drawn (with a value).
+    pub points: usize,
+    /// Points left out for want of a value.
+    pub missing: usize,
+}
+
+/// A line chart (an SVG of 1280 x 620 pixels, in the style of [`plot_svg`]): `lines` against
+/// one x and one y axis starting at 0, each point marked with a dot and its range with a bar,
+/// and a legend. A point without a value is a ring on the x axis and breaks its line; a line
+/// whose points all lack a value has its label followed by `(no value)`.
+pub fn line_chart_svg(
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    lines: &[ChartLine],
+) -> Result<(String, ChartView)> {
+    let values = || lines.iter().flat_map(|l| l.points.iter());
+    if values().any(|p| {
+        !p.x.is_finite()
+            || p.y.is_some_and(|y| !y.is_finite())
+            || p.range
+                .is_some_and(|r| !r.0.is_finite() || !r.1.is_finite())
+    }) {
+        return Err(Error::data(format!(
+            "plot {title:?}: a value is not finite"
+        )));
+    }
+    let xs = range_of(values().map(|p| p.x));
+    let (x0, x1) = if xs.0 > xs.1 {
+        (0.0, 1.0)
+    } else {
+        let pad = ((xs.1 - xs.0) * 0.05).max(xs.0.abs() * 0.05).max(1e-9);
+        (xs.0 - pad, xs.1 + pad)
+    };
+    let y_top = values()
+        .flat_map(|p| p.y.into_iter().chain(p.range.map(|r| r.1)))
+        .fold(0.0f64, f64::max);
+    let y1 = if y_top > 0.0 { y_top * 1.15 } else { 1.0 };
+    let view = ChartView {
+        lines: lines.len(),
+        points: values().filter(|p| p.y.is_some()).count(),
+        missing: values().filter(|p| p.y.is_none()).count(),
+    };
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(drawing)?;
+        chart_lines(&root, title, x_desc, y_desc, (x0..x1, 0.0..y1), lines).map_err(drawing)?;
+        root.present().map_err(drawing)?;
+    }
+    Ok((svg, view))
+}
+
+fn chart_lines<'a>(
+    area: &Area<'a>,
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    (xr, yr): (std::ops::Range<f64>, std::ops::Range<f64>),
+    lines: &[ChartLine],
+) -> DrawResult<'a> {
+    let area = area.titled(title, ("sans-serif", 20))?;
+    let mut chart = ChartBuilder::on(&area)
+        .margin(MARGIN)
+        .x_label_area_size(X_LABELS)
+        .y_label_area_size(Y_LABELS)
+        .build_cartesian_2d(xr, yr)?;
+    // Whole numbers without decimals (feature caps, frame counts).
+    let x_label = |x: &f64| {
+        if x.fract() == 0.0 {
+            format!("{x:.0}")
+        } else {
+            format!("{x}")
+        }
+    };
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_label_formatter(&x_label)
+        .label_style(("sans-serif", 14))
+        .light_line_style(RGBColor(242, 242, 242))
+        .draw()?;
+    for line in lines {
+        let (r, g, b) = line.colour;
+        let colour = RGBColor(r, g, b);
+        let style = colour.stroke_width(2);
+        // Runs of consecutive points with a value.
+        let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+        for p in &line.points {
+            match p.y {
+                Some(y) => runs.last_mut().map_or((), |run| run.push((p.x, y))),
+                None => runs.push(Vec::new()),
+            }
+        }
+        runs.retain(|run| !run.is_empty());
+        let label = if runs.is_empty() {
+            format!("{} (no value)", line.label)
+        } else {
+            line.label.clone()
+        };
+        let first = runs.first().cloned().unwrap_or_default();
+        // The legend hangs on the first run (an empty series when there is none).
+        if line.dashed {
+            chart
+                .draw_series(DashedLineSeries::new(first, 8, 5, style))?
+                .label(label)
+                .legend(move |(x, y)| {
+                    plotters::element::DashedPathElement::new([(x, y), (x + 20, y)], 6, 4, style)
+                });
+            for run in runs.iter().skip(1) {
+                chart.draw_series(DashedLineSeries::new(run.clone(), 8, 5, style))?;
+            }
+        } else {
+            chart
+                .draw_series(LineSeries::new(first, style))?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
+            for run in runs.iter().skip(1) {
+                chart.draw_series(LineSeries::new(run.clone(), style))?;
+            }
+        }
+        chart.draw_series(
+            runs.iter()
+                .flatten()
+                .map(|&p| Circle::new(p, 4, colour.filled())),
+        )?;
+        // A point without a value: a ring on the x axis.
+        chart.draw_series(
+            line.points
+                .iter()
+                .filter(|p| p.y.is_none())
+                .map(|p| Circle::new((p.x, 0.0), 5, colour.stroke_width(2))),
+        )?;
+        chart.draw_series(line.points.iter().filter_map(|p| {
+            let (lo, hi) = p.range?;
+            Some(PathElement::new(
+                [(p.x, lo), (p.x, hi)],
+                colour.stroke_width(1),
+            ))
+        }))?;
+    }
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)

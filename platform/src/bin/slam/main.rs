@@ -28,6 +28,7 @@ use platform::Result;
 
 use dataset_args::DatasetArgs;
 use stderr::{print_warnings, progress_bar};
+use sweep::BackendArg;
 
 /// Visual SLAM on TUM RGB-D, KITTI and 7-Scenes data: evaluation and dataset tools.
 #[derive(Debug, Parser)]
@@ -169,19 +170,6 @@ struct RunArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
-}
-
-/// `--backend`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum BackendArg {
-    /// The tracker alone.
-    Off,
-    /// The keyframe map, nothing optimised.
-    Map,
-    /// The keyframe map and local bundle adjustment.
-    LocalBa,
-    /// Local bundle adjustment and loop closing.
-    Full,
 }
 
 /// `--profile`.
@@ -595,18 +583,10 @@ fn run(args: &RunArgs) -> Result<()> {
             ProfileArg::Full => platform::profile::Profile::Full,
             ProfileArg::Embedded => platform::profile::Profile::Embedded,
         },
-        backend: {
-            use slam_core::backend::BackendMode;
-            let choice =
-                |mode, loop_closing| Some(platform::run::BackendChoice { mode, loop_closing });
-            match (args.backend, args.profile) {
-                (None, ProfileArg::Embedded) | (Some(BackendArg::Off), _) => None,
-                (Some(BackendArg::Map), _) => choice(BackendMode::MapOnly, false),
-                (Some(BackendArg::LocalBa), _) => choice(BackendMode::LocalBundleAdjustment, false),
-                (None, ProfileArg::Full) | (Some(BackendArg::Full), _) => {
-                    choice(BackendMode::LocalBundleAdjustment, true)
-                }
-            }
+        backend: match (args.backend, args.profile) {
+            (None, ProfileArg::Embedded) => None,
+            (None, ProfileArg::Full) => BackendArg::Full.choice(),
+            (Some(b), _) => b.choice(),
         },
         maps: platform::run::MapFiles {
             load: args.load_map.clone(),

@@ -11,6 +11,7 @@ use platform::synth::scene::{preset_names, preset_text, Scene, PRESETS};
 use platform::synth::{write_sequence, SynthOptions, Synthesizer};
 
 use crate::stderr::{print_warnings, progress_bar};
+use crate::sweep::CameraArg;
 
 /// Frames rendered when neither `--frames` nor the scene's `frames` says.
 const DEFAULT_FRAMES: usize = 300;
@@ -57,6 +58,11 @@ pub struct SynthArgs {
     /// Rendering threads (the output does not depend on it).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// The camera's film and lens: `scene`, the scene's `[camera]`, or `study`, the
+    /// synthetic-evaluation study's 23.76 x 13.365 mm film with f = 11.9 mm (fx = width * f /
+    /// film width: 256.4 px at 512x288, 128.2 px at 256x144), as `slam sweep --camera study`.
+    #[arg(long, value_enum, default_value_t = CameraArg::Scene)]
+    pub camera: CameraArg,
     /// Leave out the scene's moving objects (people, fans): the static twin of a dynamic
     /// scene, with the same camera motion, to compare against.
     #[arg(long)]
@@ -116,6 +122,16 @@ pub fn run(args: &SynthArgs) -> Result<()> {
     if args.without_moving {
         scene.file.people.clear();
         scene.file.fans.clear();
+    }
+    let camera = args.camera.camera();
+    if let platform::sweep::CameraChoice::Film { focal_mm, film_mm } = camera {
+        camera.apply(&mut scene);
+        // scene.toml is the scene's text: say there that the camera was replaced.
+        scene.text.push_str(&format!(
+            "\n# slam synth --camera {}: [camera] focal_mm = {focal_mm}, film_mm = [{}, {}] \
+             replaced the values above (camera.txt has the intrinsics rendered)\n",
+            "study", film_mm[0], film_mm[1]
+        ));
     }
     let synth = Synthesizer::new(
         scene,
@@ -180,9 +196,13 @@ fn block(args: &SynthArgs) -> Result<()> {
         .out
         .clone()
         .ok_or_else(|| Error::data("slam synth needs --out DIR"))?;
-    if args.width.is_some() || args.height.is_some() || args.scene.is_some() {
+    if args.width.is_some()
+        || args.height.is_some()
+        || args.scene.is_some()
+        || args.camera != CameraArg::Scene
+    {
         return Err(Error::data(
-            "slam synth --preset block: the block preset is 640x480 and takes no --width, --height or --scene",
+            "slam synth --preset block: the block preset is 640x480 and takes no --width, --height, --camera or --scene",
         ));
     }
     let t = std::time::Instant::now();
