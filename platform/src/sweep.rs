@@ -717,11 +717,12 @@ pub fn cases_csv(results: &[CaseResult]) -> String {
     s
 }
 
-/// One CSV row per played frame of every case: the state, the errors against the truth, and
-/// what the plausibility check measured (to choose its rules from).
+/// One CSV row per played frame of every case: the state, the errors against the truth, what
+/// the plausibility check measured (to choose its rules from), the case's feature cap, and
+/// for a monocular frame without a map yet, what its initialisation waits for.
 pub fn frames_csv(results: &[CaseResult]) -> String {
     let mut s = String::from(
-        "preset,width,height,seed,frame,state,keyframe,error_m,step_error_m,step_error_deg,to_track,tracked,after_orientation,after_gate,pnp_inliers,step_m,step_deg,deviation_m,deviation_deg,inlier_ratio,rms_px,depth_points,depth_agreement,failed,max_features\n",
+        "preset,width,height,seed,frame,state,keyframe,error_m,step_error_m,step_error_deg,to_track,tracked,after_orientation,after_gate,pnp_inliers,step_m,step_deg,deviation_m,deviation_deg,inlier_ratio,rms_px,depth_points,depth_agreement,failed,max_features,initialisation\n",
     );
     for r in results {
         let c = &r.case;
@@ -731,7 +732,7 @@ pub fn frames_csv(results: &[CaseResult]) -> String {
             let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.5}"));
             let _ = writeln!(
                 s,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.5},{:.4},{:.5},{:.4},{:.4},{:.3},{},{:.4},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.5},{:.4},{:.5},{:.4},{:.4},{:.3},{},{:.4},{},{},{}",
                 c.preset,
                 c.width,
                 c.height,
@@ -757,6 +758,7 @@ pub fn frames_csv(results: &[CaseResult]) -> String {
                 k.depth_agreement,
                 k.failed.map_or("", |f| f.name()),
                 c.max_features,
+                o.initialisation.map_or("", |w| w.name()),
             );
         }
     }
