@@ -513,6 +513,10 @@ fn every_public_type_is_format() {
     is_format::<geometry::pnp::PnpConfig>();
     is_format::<geometry::pnp::PnpResult>();
     is_format::<geometry::se3::Pose>();
+    is_format::<geometry::essential::RecoveredPose>();
+    is_format::<geometry::triangulate::Triangulated>();
+    is_format::<geometry::triangulate::TriangulationConfig>();
+    is_format::<geometry::triangulate::TriangulationFailure>();
     is_format::<image::ImageView<'static>>();
     is_format::<image::ImageViewMut<'static>>();
     is_format::<image::DepthView<'static>>();
@@ -581,6 +585,8 @@ fn every_public_type_is_format() {
     is_format::<tracking::keyframe::KeyframeSource<'static, 'static, image::Copied>>();
     is_format::<tracking::config::GeometricGate>();
     is_format::<tracking::config::TrackerConfig>();
+    is_format::<tracking::monocular::MonocularConfig>();
+    is_format::<tracking::monocular::InitialisationWait>();
     is_format::<tracking::correspondence::CorrespondenceSet<4>>();
     is_format::<tracking::output::TrackingState>();
     is_format::<tracking::output::StageCounts>();
