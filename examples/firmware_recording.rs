@@ -1,5 +1,6 @@
 //! Renders the firmware's embedded RGB-D sequence with our synthetic renderer: the
-//! `room-static` preset at 320x240 (seed 1), `FRAMES` frames (default 30), written as
+//! `room-static` preset at 320x240 (seed 1; `SIZE`, e.g. `640x480`, for another size, as the
+//! Cortex-A53 firmware uses), `FRAMES` frames (default 30), written as
 //!
 //! - `recording.slmr`: the frames in `slam_core::sensor::memory`'s recording layout (gray and
 //!   little-endian depth, 230,408 bytes a frame), which the firmware embeds and reads in place;
@@ -7,9 +8,9 @@
 //!   into constants;
 //! - `groundtruth.txt`: the exact camera-to-world poses in TUM format.
 //!
-//!     cargo run --release --example firmware_recording -- OUT_DIR [FRAMES]
+//!     cargo run --release --example firmware_recording -- OUT_DIR [FRAMES [SIZE]]
 //!
-//! `examples/firmware-m7/run.sh` runs it; `examples/firmware_reference.rs` tracks the same
+//! `examples/firmware-m7/run.sh` and `examples/firmware-a53/run.sh` (at 640x480) run it; `examples/firmware_reference.rs` tracks the same
 //! recording on the host and compares with what the firmware printed.
 
 use std::path::PathBuf;
@@ -25,7 +26,7 @@ use slam::slam_core::tracking::embedded::{EMBEDDED_HEIGHT, EMBEDDED_WIDTH};
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let Some(out) = args.first().map(PathBuf::from) else {
-        eprintln!("usage: firmware_recording OUT_DIR [FRAMES]");
+        eprintln!("usage: firmware_recording OUT_DIR [FRAMES [WIDTHxHEIGHT]]");
         std::process::exit(2);
     };
     let frames: usize = match args.get(1).map(|s| s.parse()) {
@@ -43,7 +44,19 @@ fn main() {
         eprintln!("{}: cannot create: {e}", out.display());
         std::process::exit(1);
     }
-    let (w, h) = (EMBEDDED_WIDTH, EMBEDDED_HEIGHT);
+    let (w, h) = match args.get(2) {
+        None => (EMBEDDED_WIDTH, EMBEDDED_HEIGHT),
+        Some(s) => match s
+            .split_once('x')
+            .and_then(|(w, h)| Some((w.parse::<u16>().ok()?, h.parse::<u16>().ok()?)))
+        {
+            Some((w, h)) if w > 0 && h > 0 => (usize::from(w), usize::from(h)),
+            _ => {
+                eprintln!("firmware_recording: SIZE must be WIDTHxHEIGHT, got {s:?}");
+                std::process::exit(2);
+            }
+        },
+    };
     let scene = Scene::preset("room-static").expect("built-in preset");
     let synth = Synthesizer::new(scene, Some(w as u32), Some(h as u32), 1, None)
         .expect("the built-in preset renders");

@@ -1,6 +1,8 @@
-//! The host reference of the Cortex-M7 firmware: tracks the same embedded recording with the
-//! same tracker type and configuration (`slam_core::tracking::embedded`) through the same
-//! in-memory frame source, prints the same per-frame lines
+//! The host reference of the Cortex-M7 and Cortex-A53 firmware: tracks the same embedded
+//! recording with the same tracker type and configuration through the same in-memory frame
+//! source (a 320x240 recording: the Cortex-M7's `slam_core::tracking::embedded`; any other
+//! size, e.g. the Cortex-A53's 640x480: the host's tracker, `platform::run::HostTracker` with
+//! `TrackerConfig::new(width, height)`), prints the same per-frame lines
 //! (`slam_core::conformance::FrameReport`) and the ATE against the recording's ground
 //! truth, and, given the firmware's output, compares the two frame by frame:
 //!
@@ -16,11 +18,18 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use slam::platform::eval::ate::{ate, AteOptions};
+use slam::platform::run::{HostResources, HostTracker};
 use slam::platform::trajectory::{StampedPose, Trajectory};
 use slam::slam_core::conformance::FrameReport;
-use slam::slam_core::sensor::memory::MemorySource;
-use slam::slam_core::tracking::embedded::{embedded_config, EmbeddedResources, EmbeddedTracker};
-use slam::slam_core::{LendingFrameSource, NoClock, PinholeCamera};
+use slam::slam_core::sensor::memory::{MemorySource, RecordingHeader};
+use slam::slam_core::tracking::embedded::{
+    embedded_config, EmbeddedResources, EmbeddedTracker, EMBEDDED_HEIGHT, EMBEDDED_WIDTH,
+};
+use slam::slam_core::tracking::tracker_pixel_bytes;
+use slam::slam_core::{
+    Copied, Error, Frame, LendingFrameSource, NoClock, PinholeCamera, Pose, TrackerConfig,
+    TrackerResources,
+};
 
 /// Largest translation difference, metres.
 const MAX_TRANSLATION_M: f64 = 1e-4;
@@ -84,6 +93,29 @@ fn rotation(r: &[f64; 3]) -> nalgebra::Rotation3<f64> {
     nalgebra::Rotation3::new(Vector3::from(*r))
 }
 
+/// The tracker of the recording's size: the firmware-sized one at 320x240, else the host's.
+enum AnyTracker<'r> {
+    Embedded(EmbeddedTracker<'r>),
+    Host(HostTracker<'r>),
+}
+
+impl<'r> AnyTracker<'r> {
+    /// Tracks `frame` (number `index`): its pose and its `FrameReport` line.
+    fn track(&mut self, index: usize, frame: Frame<'r>) -> Result<(Option<Pose>, String), Error> {
+        let (out, checksums) = match self {
+            Self::Embedded(t) => (t.process(frame, &mut NoClock)?, t.checksums()),
+            Self::Host(t) => (t.process(&frame, &mut NoClock)?, t.checksums()),
+        };
+        let line = FrameReport {
+            index,
+            output: &out,
+            checksums,
+        }
+        .to_string();
+        Ok((out.world_from_camera, line))
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let Some(dir) = args.first().map(PathBuf::from) else {
@@ -104,13 +136,27 @@ fn main() {
         .unwrap_or_else(|_| die(format!("{}:1: expected `fx fy cx cy`", cam_path.display())));
     let mut source = MemorySource::new(&data)
         .unwrap_or_else(|e| die(format!("{}: not a recording: {e:?}", rec_path.display())));
-    let mut resources = Box::new(EmbeddedResources::new());
-    let mut tracker = EmbeddedTracker::new(
-        &mut resources,
-        embedded_config(),
-        PinholeCamera::new(fx, fy, cx, cy),
-    )
-    .unwrap_or_else(|e| die(format!("tracker: {e}")));
+    let header = RecordingHeader::parse(&data)
+        .unwrap_or_else(|e| die(format!("{}: not a recording: {e:?}", rec_path.display())));
+    let (w, h) = (usize::from(header.width), usize::from(header.height));
+    let camera = PinholeCamera::new(fx, fy, cx, cy);
+    let mut embedded_resources;
+    let mut host_resources: Box<HostResources>;
+    let mut tracker = if (w, h) == (EMBEDDED_WIDTH, EMBEDDED_HEIGHT) {
+        embedded_resources = Box::new(EmbeddedResources::new());
+        AnyTracker::Embedded(
+            EmbeddedTracker::new(&mut embedded_resources, embedded_config(), camera)
+                .unwrap_or_else(|e| die(format!("tracker: {e}"))),
+        )
+    } else {
+        let cfg = TrackerConfig::new(w, h);
+        let pixels = vec![0u8; tracker_pixel_bytes::<Copied>(w, h, &cfg.pyramid)];
+        host_resources = Box::new(TrackerResources::with_pixels(pixels));
+        AnyTracker::Host(
+            HostTracker::new(&mut host_resources, cfg, camera)
+                .unwrap_or_else(|e| die(format!("tracker: {e}"))),
+        )
+    };
     let mut host = Vec::new();
     let mut estimate = Vec::new();
     let mut i = 0;
@@ -118,17 +164,11 @@ fn main() {
         .lend_frame()
         .unwrap_or_else(|e| die(format!("{}: frame {i}: {e:?}", rec_path.display())))
     {
-        let out = tracker
-            .process(frame, &mut NoClock)
+        let (pose, line) = tracker
+            .track(i, frame)
             .unwrap_or_else(|e| die(format!("{}: frame {i}: {e}", rec_path.display())));
-        let line = FrameReport {
-            index: i,
-            output: &out,
-            checksums: tracker.checksums(),
-        }
-        .to_string();
         println!("{line}");
-        if let Some(p) = out.world_from_camera {
+        if let Some(p) = pose {
             let q = UnitQuaternion::from_rotation_matrix(&nalgebra::convert::<
                 _,
                 nalgebra::Rotation3<f64>,
