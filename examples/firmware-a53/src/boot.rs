@@ -4,8 +4,17 @@
 //! QEMU starts the ELF at `_start` in EL1 with the MMU and caches off. `_start` sets the stack
 //! pointer to `__stack_top` (`link.x`), zeroes `.bss` (`__bss_start..__bss_end`, 16-byte
 //! aligned), enables FP/SIMD at EL1 and EL0 (`CPACR_EL1.FPEN = 0b11`: the tracker's code
-//! uses floating point and NEON, which trap until then), installs [`VECTORS`] and branches to
-//! the Rust `main`. Any exception (there are no interrupts enabled, so a synchronous one: an
+//! uses floating point and NEON, which trap until then), turns the MMU and caches on with an
+//! identity map (below), installs the exception vectors and branches to the Rust `main`.
+//!
+//! The MMU: with it off every data access is to Device memory, where an unaligned access
+//! faults, so the target's baseline builds with `+strict-align` and LLVM assembles each
+//! unaligned vector load from bytes (nearly three times the instructions per frame in the LK
+//! loops). With RAM mapped as Normal memory, unaligned accesses are allowed (`SCTLR_EL1.A =
+//! 0`) and `.cargo/config.toml` builds with `-strict-align`. One level-1 table of 1 GiB blocks
+//! (4 KiB granule, `T0SZ = 25`: 39-bit addresses): `0x0000_0000..0x3fff_ffff` (flash and
+//! devices) Device-nGnRnE, `0x4000_0000..0x7fff_ffff` (RAM) Normal write-back, inner
+//! shareable; nothing else is mapped. Any exception (there are no interrupts enabled, so a synchronous one: an
 //! undefined instruction, an abort) reaches [`exception`], which prints the syndrome and exits
 //! QEMU with failure.
 
@@ -29,6 +38,33 @@ _start:
 2:  mov x0, #(3 << 20)
     msr cpacr_el1, x0
     isb
+
+    // Identity map: block descriptors (bits 1:0 = 0b01) with AF (bit 10); AttrIndx (bits
+    // 4:2) 0 = Device-nGnRnE, 1 = Normal; SH (bits 9:8) 0b11 = inner shareable.
+    ldr x0, =__page_table
+    mov x1, #0x401
+    str x1, [x0]
+    ldr x1, =0x40000705
+    str x1, [x0, #8]
+    // MAIR_EL1: Attr0 = 0x00 (Device-nGnRnE), Attr1 = 0xff (Normal, write-back, allocate).
+    mov x1, #0xff00
+    msr mair_el1, x1
+    // TCR_EL1: T0SZ = 25, IRGN0 = ORGN0 = 0b01 (write-back), SH0 = 0b11, TG0 = 4 KiB,
+    // EPD1 = 1 (no walks through TTBR1), IPS = 0 (32-bit physical addresses).
+    ldr x1, =0x803519
+    msr tcr_el1, x1
+    msr ttbr0_el1, x0
+    isb
+    tlbi vmalle1
+    dsb ish
+    isb
+    // SCTLR_EL1: M (MMU), C (data cache), I (instruction cache) on; A (alignment check) off.
+    mrs x1, sctlr_el1
+    mov x2, #0x1005
+    orr x1, x1, x2
+    bic x1, x1, #2
+    msr sctlr_el1, x1
+    isb
     ldr x0, =__vectors
     msr vbar_el1, x0
     isb
@@ -47,6 +83,12 @@ __vectors:
     b {exception}
     .set idx, idx + 1
     .endr
+
+    // The level-1 translation table, zeroed with .bss before it is filled.
+    .section .bss.page_table, "aw", @nobits
+    .balign 4096
+__page_table:
+    .space 4096
 "#,
     main = sym crate::main,
     exception = sym exception,
