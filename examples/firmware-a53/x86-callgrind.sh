@@ -27,9 +27,11 @@ prev=0
 counts=()
 for ((n = 1; n <= frames; n++)); do
     "$bin/firmware_recording" "$work/rec" "$n" 640x480 >/dev/null
+    # The reference's exit status is not the point (with one frame it cannot compute an ATE).
     valgrind --tool=callgrind --callgrind-out-file="$work/cg.out" --collect-atstart=no \
         --toggle-collect='*Tracker*process_with_prior' \
-        "$bin/firmware_reference" "$work/rec" >/dev/null 2>"$work/vg.log"
+        "$bin/firmware_reference" "$work/rec" >"$work/ref.txt" 2>"$work/vg.log" || true
+    [[ "$(grep -c '^frame=' "$work/ref.txt")" == "$n" ]] || { cat "$work/vg.log" >&2; exit 1; }
     total="$(awk '/Collected :/ { print $4 }' "$work/vg.log")"
     [[ -n "$total" ]] || { cat "$work/vg.log" >&2; exit 1; }
     echo "frame=$((n - 1)) Ir=$((total - prev))"
