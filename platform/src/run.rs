@@ -169,7 +169,9 @@ pub struct RunOptions {
     /// Frames a cell with a moving point stays free of keyframe points (default: the
     /// tracker's, `DynamicRejectionConfig::cell_memory_frames`).
     pub cell_memory_frames: Option<u8>,
-    /// Neighbouring cells a marked cell also keeps free (default: the tracker's).
+    /// Neighbouring cells a marked cell also keeps free (default: none when the back end runs
+    /// its local bundle adjustment, else the tracker's, `DynamicRejectionConfig::cell_dilation`;
+    /// see `docs/decisions.md`).
     pub cell_dilation: Option<u8>,
     /// The tracker: the host's full one (default), or the firmware's embedded one on frames
     /// scaled to 320x240 ([`crate::profile`]).
@@ -222,8 +224,17 @@ impl RunOptions {
         if let Some(m) = self.cell_memory_frames {
             cfg.dynamic.cell_memory_frames = m;
         }
-        if let Some(d) = self.cell_dilation {
-            cfg.dynamic.cell_dilation = d;
+        let local_ba = self
+            .backend
+            .as_ref()
+            .is_some_and(|b| b.mode == BackendMode::LocalBundleAdjustment);
+        match self.cell_dilation {
+            Some(d) => cfg.dynamic.cell_dilation = d,
+            // With local BA, blocking only the marked cells keeps more static points in the
+            // keyframes, and the BA's robust weights take the movers that get in: room-walking
+            // seeds 1-10, median 0.45 cm and worst 0.61 against 0.63 and 5.32.
+            None if local_ba => cfg.dynamic.cell_dilation = 0,
+            None => {}
         }
         if let Some(g) = self.gate {
             cfg.gate = g;

@@ -130,7 +130,8 @@ struct RunArgs {
     /// Frames a cell where a moving point was found stays free of keyframe points (default 15).
     #[arg(long, value_name = "FRAMES")]
     dynamic_cell_memory: Option<u8>,
-    /// Neighbouring cells, in each direction, that such a cell also keeps free (default 1).
+    /// Neighbouring cells, in each direction, that such a cell also keeps free (default 0 with
+    /// the local BA of `--backend local-ba` or `full`, else 1).
     #[arg(long, value_name = "CELLS")]
     dynamic_cell_dilation: Option<u8>,
     /// Also write every point the rejection saw, per frame, to this CSV file (frame,
