@@ -9,7 +9,8 @@ BUDGETS_TOML that holds this firmware's figures: none (the default) for the top 
 RGB-D tracker firmware `firmware-m7`; `object` for the object tracker firmware `object-m7`;
 `backend` for the tracker with the back end, `backend-m7`, whose figures are per keyframe
 too (`instructions_per_keyframe_*`, of the back end's work on a keyframe) and whose per-frame
-median is of the tracker and the back end together.
+median is of the tracker and the back end together; `a53` for the host's 640x480 tracker on the
+Cortex-A53 (`examples/firmware-a53`).
 Prints a table of measured against allowed and the goal, and exits 1 when any figure is above
 its limit (or missing), or when the table has a figure this script does not measure.
 """
@@ -28,7 +29,7 @@ def fields(path, prefix):
 
 
 # Tables of budgets.toml that hold another firmware's figures (skipped at the top level).
-FIRMWARE_TABLES = ("object", "backend")
+FIRMWARE_TABLES = ("object", "backend", "a53")
 
 # The figures each firmware's table holds (the top level's under None).
 FIGURES = {
@@ -51,6 +52,13 @@ FIGURES = {
     ),
 }
 FIGURES["object"] = FIGURES[None]
+# The Cortex-A53 firmware (examples/firmware-a53): no vector table of its own to count and no
+# stack painting; its figures are RAM and instructions per 640x480 frame.
+FIGURES["a53"] = (
+    "static_ram_bytes",
+    "instructions_per_frame_median",
+    "instructions_per_frame_max",
+)
 
 # Where each figure comes from: the `sizes` line of the run log or the `summary` line.
 SUMMARY_FIELDS = {
@@ -87,7 +95,7 @@ def main():
             # .data's initial image is in flash too.
             "flash_bytes": int(sizes[".text"])
             + int(sizes[".rodata"])
-            + int(sizes[".vector_table"])
+            + int(sizes.get(".vector_table", 0))
             + int(sizes[".data"]),
         }
         measured = {}
