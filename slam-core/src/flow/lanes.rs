@@ -63,6 +63,39 @@ pub fn mismatch_dots<const W: usize>(
     (sx, sy)
 }
 
+/// [`horizontal`], [`vertical`] and [`mismatch_dots`] of one window row in a single pass, for
+/// scalar cores: `row` is the image row below the one `h_above` was interpolated from. Each
+/// sample is interpolated horizontally (`h`), vertically between `h_above` and `h`, and its
+/// mismatch accumulated, with the same arithmetic as the three kernels; `h_above` becomes this
+/// row's `h`. No window row is stored and no row buffer is swapped, which on a core without
+/// vectors costs as much as the arithmetic. `row` must hold at least `W + 1` pixels; otherwise
+/// nothing changes and the sums are 0.
+#[inline(always)]
+pub fn mismatch_row_fused<const W: usize>(
+    row: &[u8],
+    (fx, fy8): (i16, i16),
+    h_above: &mut [i16; W],
+    (t, gx, gy): (&[i16; W], &[i16; W], &[i16; W]),
+) -> (i32, i32) {
+    let Some(src) = row.get(..=W) else {
+        return (0, 0);
+    };
+    let (mut sx, mut sy) = (0i32, 0i32);
+    for i in 0..W {
+        let (a, b) = (i16::from(src[i]), i16::from(src[i + 1]));
+        let h = (a << 7) + (b - a) * fx;
+        let above = h_above[i];
+        h_above[i] = h;
+        // As in `vertical`: the high half fits in i16.
+        let p = ((i32::from(h - above) * i32::from(fy8)) >> 16) as i16;
+        let j = ((above >> 1) + p + 2) >> 2;
+        let d = i32::from(t[i] - j);
+        sx += d * i32::from(gx[i]);
+        sy += d * i32::from(gy[i]);
+    }
+    (sx, sy)
+}
+
 /// `sum a * b` over one window row of Q4 samples, in `i32`.
 #[inline(always)]
 pub fn dot<const W: usize>(a: &[i16; W], b: &[i16; W]) -> i32 {
@@ -134,6 +167,49 @@ mod tests {
         let mut o = [7i16; WINDOW_COLS];
         horizontal(&row[..WINDOW_COLS], 3, &mut o);
         assert!(o.iter().all(|&v| v == 7));
+    }
+
+    /// The scalar cores' fused row against horizontal, vertical and mismatch_dots in turn:
+    /// the same sums and the same carried row, bit for bit, for every fraction pair's class.
+    fn fused_matches_composed<const W: usize>() {
+        let rows: [[u8; 26]; 3] =
+            core::array::from_fn(|r| core::array::from_fn(|i| ((i * 37 + r * 101) % 256) as u8));
+        let t: [i16; W] = core::array::from_fn(|i| (i as i16 * 173) % 4081);
+        let gx: [i16; W] = core::array::from_fn(|i| (i as i16 * 331) % 8161 - 4080);
+        let gy: [i16; W] = core::array::from_fn(|i| 4080 - (i as i16 * 59) % 8161);
+        for fx in (0..128i16).step_by(5) {
+            for fy in (0..128i16).step_by(3) {
+                let mut above = [0i16; W];
+                horizontal(&rows[0], fx, &mut above);
+                let mut carried = above;
+                for row in &rows[1..] {
+                    let mut h = [0i16; W];
+                    let mut j = [0i16; W];
+                    horizontal(row, fx, &mut h);
+                    vertical(&above, &h, fy << 8, &mut j);
+                    let composed = mismatch_dots(&t, &j, &gx, &gy);
+                    let fused =
+                        mismatch_row_fused(row, (fx, fy << 8), &mut carried, (&t, &gx, &gy));
+                    assert_eq!(fused, composed, "W {W} fx {fx} fy {fy}");
+                    assert_eq!(carried, h);
+                    above = h;
+                }
+            }
+        }
+        // A row too short: nothing changes.
+        let mut carried = [5i16; W];
+        assert_eq!(
+            mismatch_row_fused(&rows[0][..W], (3, 7 << 8), &mut carried, (&t, &gx, &gy)),
+            (0, 0)
+        );
+        assert!(carried.iter().all(|&v| v == 5));
+    }
+
+    #[test]
+    fn fused_row_matches_the_three_kernels() {
+        fused_matches_composed::<7>();
+        fused_matches_composed::<8>();
+        fused_matches_composed::<24>();
     }
 
     #[test]

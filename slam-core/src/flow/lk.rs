@@ -6,7 +6,9 @@
 //! interpolation in `i16` (fractions in Q7, intensities kept in Q4, 1/16 grey level); its
 //! Scharr gradients (also Q4, `i16`) give the 2x2 normal matrix `G`. Window rows are padded to
 //! 24 samples (three 8-lane vectors) with zero gradients in the padding, so every inner loop
-//! has a fixed trip count and vectorises without a scalar remainder (see `lanes.rs`). Then up to `max_iterations` Gauss-Newton steps: sample the
+//! has a fixed trip count and vectorises without a scalar remainder (see `lanes.rs`); on cores
+//! without vectors a 7x7 window takes rows of exactly 7 and each window row is sampled and
+//! compared in one pass (`mismatch_row_fused` in `lanes.rs`), with the same integers. Then up to `max_iterations` Gauss-Newton steps: sample the
 //! next frame's window at the current estimate, accumulate the mismatch vector
 //! `b = sum (T - J) * grad T` (row sums in `i32`, totals in `i64`), and move by `G^-1 b`
 //! (solved exactly in `i128`, the result in Q16 pixels). Iteration stops when the step is
@@ -151,6 +153,16 @@ fn mismatch<const W: usize>(
         let line = |y: usize| img.row(y).and_then(|r| r.get(xs..));
         let (mut h0, mut h1, mut j) = ([0i16; W], [0i16; W], [0i16; W]);
         lanes::horizontal(line(ys).unwrap_or(&[]), bl.fx, &mut h0);
+        if !VECTOR_TARGET {
+            for (k, ((tr, gxr), gyr)) in t.iter().zip(gx).zip(gy).enumerate() {
+                let row = line(ys + k + 1).unwrap_or(&[]);
+                let (sx, sy) =
+                    lanes::mismatch_row_fused(row, (bl.fx, bl.fy8), &mut h0, (tr, gxr, gyr));
+                bx += i64::from(sx);
+                by += i64::from(sy);
+            }
+            return (bx, by);
+        }
         for (k, ((tr, gxr), gyr)) in t.iter().zip(gx).zip(gy).enumerate() {
             lanes::horizontal(line(ys + k + 1).unwrap_or(&[]), bl.fx, &mut h1);
             lanes::vertical(&h0, &h1, bl.fy8, &mut j);
@@ -345,6 +357,28 @@ fn track_level<const W: usize, const T: usize>(
     LevelOutcome::Moved(nx, ny)
 }
 
+/// One level's tracker, monomorphised for the window and template row widths.
+type LevelTracker =
+    fn(&ImageView<'_>, &ImageView<'_>, i32, i32, i32, i32, &LkConfig) -> LevelOutcome;
+
+/// Whether the target has 128-bit integer vectors (SSE2, NEON) for the row kernels.
+const VECTOR_TARGET: bool = cfg!(any(target_arch = "x86_64", target_arch = "aarch64"));
+
+/// The level tracker for a window `side` samples wide. With vectors: rows of 8, 16 or 24
+/// samples (whole vectors), the fewest that hold the window, and templates one vector wider,
+/// for the gradients' neighbours. On scalar cores (Cortex-M) every lane is an instruction, so
+/// the embedded profile's 7x7 window gets rows of exactly 7 samples and templates of 9 (the
+/// window and its two neighbours), which compute the same values with less work: the padding
+/// lanes only ever add zeros.
+fn level_tracker(side: usize) -> LevelTracker {
+    match side.div_ceil(8) {
+        _ if side == 7 && !VECTOR_TARGET => track_level::<7, 9>,
+        1 => track_level::<8, 16>,
+        2 => track_level::<16, 24>,
+        _ => track_level::<24, 32>,
+    }
+}
+
 /// Tracks one point from `prev` to `next` starting at the level-0 estimate `guess`, without the
 /// forward-backward check.
 pub fn track_point<F: FrameAccess>(
@@ -361,13 +395,7 @@ pub fn track_point<F: FrameAccess>(
         status,
     };
     let (p0x, p0y) = (point.x.to_bits(), point.y.to_bits());
-    // Window rows of 8, 16 or 24 samples (whole vectors), the fewest that hold the window;
-    // templates are one vector wider, for the gradients' neighbours.
-    let level_tracker = match (2 * cfg.window_radius.min(MAX_LK_WINDOW_RADIUS) + 1).div_ceil(8) {
-        1 => track_level::<8, 16>,
-        2 => track_level::<16, 24>,
-        _ => track_level::<24, 32>,
-    };
+    let level_tracker = level_tracker(2 * cfg.window_radius.min(MAX_LK_WINDOW_RADIUS) + 1);
     let mut nx = 0;
     let mut ny = 0;
     for l in (0..levels).rev() {
@@ -464,6 +492,54 @@ pub fn track_points<F: FrameAccess>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn outcome(o: LevelOutcome) -> Option<(i32, i32)> {
+        match o {
+            LevelOutcome::Moved(x, y) => Some((x, y)),
+            LevelOutcome::LowTexture => None,
+        }
+    }
+
+    /// The scalar cores' exact 7x7 rows (7 samples, templates of 9) against the vector rows
+    /// (8 and 16): the same estimates, bit for bit, inside the image, across its borders and
+    /// for every fraction class, on a textured image pair shifted by a sub-pixel motion.
+    #[test]
+    fn exact_width_rows_match_vector_rows() {
+        const W: usize = 64;
+        const H: usize = 48;
+        let texture = |x: usize, y: usize, dx: f32, dy: f32| -> u8 {
+            let (xf, yf) = (x as f32 - dx, y as f32 - dy);
+            let v = 128.0
+                + 60.0 * (xf * 0.45).sin() * (yf * 0.31).cos()
+                + 40.0 * ((xf + 2.0 * yf) * 0.17).sin();
+            v.clamp(0.0, 255.0) as u8
+        };
+        let a: [u8; W * H] = core::array::from_fn(|i| texture(i % W, i / W, 0.0, 0.0));
+        let b: [u8; W * H] = core::array::from_fn(|i| texture(i % W, i / W, 1.3, -0.7));
+        let prev = ImageView::new(&a, W, H, W).expect("view");
+        let next = ImageView::new(&b, W, H, W).expect("view");
+        let cfg = LkConfig {
+            window_radius: 3,
+            ..LkConfig::default()
+        };
+        let (mut moved, mut compared) = (0, 0);
+        for y in (0..H).step_by(3) {
+            for x in (0..W).step_by(3) {
+                let frac = i32::try_from((x * 7919 + y * 104_729) % 65_536).expect("frac");
+                let px = (i32::try_from(x).expect("x") << 16) + frac;
+                let py = (i32::try_from(y).expect("y") << 16) + (frac ^ 0x5a5a);
+                let exact = outcome(track_level::<7, 9>(&prev, &next, px, py, px, py, &cfg));
+                let vector = outcome(track_level::<8, 16>(&prev, &next, px, py, px, py, &cfg));
+                assert_eq!(exact, vector, "point ({x}, {y})");
+                compared += 1;
+                moved += usize::from(exact.is_some_and(|e| e != (px, py)));
+            }
+        }
+        assert!(
+            compared > 300 && moved > compared / 2,
+            "{moved} of {compared} moved"
+        );
+    }
 
     /// The squared lengths that the iteration and the forward-backward check compare: exact
     /// where `i64` arithmetic overflowed (debug builds panicked there, release builds wrapped
