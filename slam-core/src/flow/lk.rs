@@ -130,17 +130,21 @@ fn sample_block<const N: usize>(
     }
 }
 
+/// A window's template rows, then its x and y gradient rows.
+type WindowRows<'a, const W: usize> = (&'a [[i16; W]], &'a [[i16; W]], &'a [[i16; W]]);
+
 /// The mismatch vector `b = sum (T - J) * (gx, gy)` of the window `J` (radius `r`) sampled
 /// from `img` at the Q16 position `(x, y)`, for the template rows `t` and gradient rows `gx`,
 /// `gy` (zero in the padding columns, so padding adds nothing). When the window lies inside
-/// the image, `J` is interpolated row by row on the fly from contiguous image rows.
+/// the image, `J` is interpolated row by row on the fly from contiguous image rows: in one
+/// pass per row when `fused` (see [`FUSED_ROWS`]), else by the three row kernels in turn; both
+/// give the same sums.
 fn mismatch<const W: usize>(
     img: &ImageView<'_>,
     (x_q16, y_q16): (i32, i32),
     r: usize,
-    t: &[[i16; W]],
-    gx: &[[i16; W]],
-    gy: &[[i16; W]],
+    (t, gx, gy): WindowRows<'_, W>,
+    fused: bool,
 ) -> (i64, i64) {
     let ri = i32::try_from(r).unwrap_or(0);
     let x0 = usize::try_from((x_q16 >> 16).saturating_sub(ri)).ok();
@@ -153,7 +157,7 @@ fn mismatch<const W: usize>(
         let line = |y: usize| img.row(y).and_then(|r| r.get(xs..));
         let (mut h0, mut h1, mut j) = ([0i16; W], [0i16; W], [0i16; W]);
         lanes::horizontal(line(ys).unwrap_or(&[]), bl.fx, &mut h0);
-        if !VECTOR_TARGET {
+        if fused {
             for (k, ((tr, gxr), gyr)) in t.iter().zip(gx).zip(gy).enumerate() {
                 let row = line(ys + k + 1).unwrap_or(&[]);
                 let (sx, sy) =
@@ -337,7 +341,7 @@ fn track_level<const W: usize, const T: usize>(
     let eps2 = eps * eps;
     let mut prev_step = (0i64, 0i64);
     for it in 0..cfg.max_iterations {
-        let (bx, by) = mismatch(next, (nx, ny), r, t_win, gx, gy);
+        let (bx, by) = mismatch(next, (nx, ny), r, (t_win, gx, gy), FUSED_ROWS);
         let (sx, sy) = g.step_q16(bx, by);
         nx = nx.saturating_add(i32::try_from(sx).unwrap_or(0));
         ny = ny.saturating_add(i32::try_from(sy).unwrap_or(0));
@@ -360,6 +364,14 @@ fn track_level<const W: usize, const T: usize>(
 /// One level's tracker, monomorphised for the window and template row widths.
 type LevelTracker =
     fn(&ImageView<'_>, &ImageView<'_>, i32, i32, i32, i32, &LkConfig) -> LevelOutcome;
+
+/// Whether a window row inside the image is interpolated and compared in one pass
+/// (`lanes::mismatch_row_fused`) rather than by the horizontal, vertical and dot kernels in
+/// turn, which carry the interpolated rows in two swapped buffers. Same integers either way;
+/// the instructions per 640x480 frame of the host configuration (10 frames of room-static,
+/// median): on the Cortex-A53 (QEMU) 117.8 M separate, 88.9 M fused; on x86-64 (callgrind)
+/// 95.8 M separate, 113.6 M fused. On the Cortex-M7 fused is 3.5% fewer (`docs/decisions.md`).
+const FUSED_ROWS: bool = !cfg!(target_arch = "x86_64");
 
 /// Whether the target has 128-bit integer vectors (SSE2, NEON) for the row kernels.
 const VECTOR_TARGET: bool = cfg!(any(target_arch = "x86_64", target_arch = "aarch64"));
@@ -498,6 +510,40 @@ mod tests {
             LevelOutcome::Moved(x, y) => Some((x, y)),
             LevelOutcome::LowTexture => None,
         }
+    }
+
+    /// The fused row pass against the three row kernels, on every window width, inside the
+    /// image and where the window crosses its border (both take the border path there).
+    #[test]
+    fn fused_and_separate_mismatch_agree() {
+        const W: usize = 64;
+        const H: usize = 48;
+        let a: [u8; W * H] = core::array::from_fn(|i| ((i * 7919) % 251) as u8);
+        let img = ImageView::new(&a, W, H, W).expect("view");
+        fn rows<const N: usize>(seed: i16) -> [[i16; N]; MAX_WINDOW_ROWS] {
+            core::array::from_fn(|r| {
+                core::array::from_fn(|i| ((i as i16 + 3 * r as i16) * seed) % 4081 - 2040)
+            })
+        }
+        fn check<const N: usize>(img: &ImageView<'_>, r: usize) {
+            let side = 2 * r + 1;
+            let (t, gx, gy) = (rows::<N>(173), rows::<N>(331), rows::<N>(59));
+            let t = t.map(|row| row.map(|v| v.abs()));
+            let win = (&t[..side], &gx[..side], &gy[..side]);
+            for k in 0..400i32 {
+                let (x, y) = (
+                    (k * 40_503) % (70 << 16) - (3 << 16),
+                    (k * 65_521) % (54 << 16) - (3 << 16),
+                );
+                let fused = mismatch(img, (x, y), r, win, true);
+                let separate = mismatch(img, (x, y), r, win, false);
+                assert_eq!(fused, separate, "N {N} r {r} at ({x}, {y})");
+            }
+        }
+        check::<7>(&img, 3);
+        check::<8>(&img, 3);
+        check::<16>(&img, 7);
+        check::<24>(&img, 10);
     }
 
     /// The scalar cores' exact 7x7 rows (7 samples, templates of 9) against the vector rows
