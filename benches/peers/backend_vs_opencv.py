@@ -2,7 +2,10 @@
 """Ours (back end off and full) beside the C++ OpenCV front end, on the same frames, one after
 another in the same sitting: ATE rmse and the median / p99 time per frame.
 
-usage: backend_vs_opencv.py [--slam BIN] [--peer SCRIPT] [--markdown] DATASET...
+usage: backend_vs_opencv.py [--slam BIN] [--peer SCRIPT] [--features N,N...] DATASET...
+
+`--features N,N...` adds a column per N: ours, full, with `slam run --features N` (the keyframe
+feature cap; the default is 500).
 
 Each DATASET is a TUM folder written by `slam synth` (camera 525 525 319.5 239.5, depth factor
 5000, groundtruth.txt) or a 7-Scenes folder (frame-XXXXXX.pose.txt; its ground truth is turned
@@ -63,10 +66,11 @@ def ate(slam, gt, est):
     return json.loads(o.stdout)["ate"]["m"]["rmse"]
 
 
-def ours(slam, dataset, backend, tmp):
-    out = os.path.join(tmp, f"ours-{backend}")
+def ours(slam, dataset, backend, tmp, features=None):
+    out = os.path.join(tmp, f"ours-{backend}-{features}")
+    cap = ["--features", str(features)] if features else []
     o = subprocess.run(
-        [slam, "run", dataset, "--backend", backend, "--out", out, "--json"],
+        [slam, "run", dataset, "--backend", backend, "--out", out, "--json"] + cap,
         capture_output=True, text=True, check=True,
     )
     j = json.loads(o.stdout)
@@ -84,19 +88,23 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--slam", default=os.path.join(ROOT, "target", "release", "slam"))
     ap.add_argument("--peer", default=os.path.join(ROOT, "..", "shared", "peers", "opencv-frontend.sh"))
+    ap.add_argument("--features", type=lambda v: [int(x) for x in v.split(",")], default=[],
+                    help="comma-separated feature caps, e.g. 200,150")
     ap.add_argument("datasets", nargs="+")
     a = ap.parse_args()
-    print("| sequence | ours, back end off: ATE cm / median ms / p99 ms | ours, full | C++ OpenCV peer |")
-    print("|---|---|---|---|")
+    extra_cols = "".join(f" ours, full, {n} features |" for n in a.features)
+    print("| sequence | ours, back end off: ATE cm / median ms / p99 ms | ours, full |" + extra_cols + " C++ OpenCV peer |")
+    print("|---|---|---|" + "---|" * len(a.features) + "---|")
     for d in a.datasets:
         with tempfile.TemporaryDirectory() as tmp:
             gt, extra = ground_truth(d, tmp)
             cells = []
-            for run in ("off", "full", "peer"):
+            runs = [("off", None), ("full", None)] + [("full", n) for n in a.features] + [("peer", None)]
+            for run, n in runs:
                 if run == "peer":
                     est, med, p99, lost = peer(a.peer, d, extra, tmp)
                 else:
-                    est, med, p99, lost = ours(a.slam, d, run, tmp)
+                    est, med, p99, lost = ours(a.slam, d, run, tmp, n)
                 cells.append(f"{100 * ate(a.slam, gt, est):.2f} / {med:.2f} / {p99:.2f}" + (f" ({lost} lost)" if lost else ""))
             print(f"| {os.path.basename(d.rstrip('/'))} | " + " | ".join(cells) + " |", flush=True)
 

@@ -173,6 +173,10 @@ pub struct RunOptions {
     /// its local bundle adjustment, else the tracker's, `DynamicRejectionConfig::cell_dilation`;
     /// see `docs/decisions.md`).
     pub cell_dilation: Option<u8>,
+    /// Keypoints a keyframe keeps at most (default: the profile's, 500 for the full tracker at
+    /// 640x480, [`EMBEDDED_MAX_POINTS`] for the embedded one); at most the tracker's capacity
+    /// ([`HOST_MAX_POINTS`] or [`EMBEDDED_MAX_POINTS`]), or the run is refused.
+    pub max_features: Option<usize>,
     /// The tracker: the host's full one (default), or the firmware's embedded one on frames
     /// scaled to 320x240 ([`crate::profile`]).
     pub profile: Profile,
@@ -200,6 +204,7 @@ impl Default for RunOptions {
             keep_points: false,
             cell_memory_frames: None,
             cell_dilation: None,
+            max_features: None,
             profile: Profile::Full,
             backend: Some(BackendChoice {
                 mode: BackendMode::LocalBundleAdjustment,
@@ -238,6 +243,9 @@ impl RunOptions {
         }
         if let Some(g) = self.gate {
             cfg.gate = g;
+        }
+        if let Some(n) = self.max_features {
+            cfg.extractor.max_features = n;
         }
         if self.monocular {
             cfg.monocular.enabled = true;
@@ -323,6 +331,22 @@ pub fn run_dataset(
              without depth images) runs with --profile full",
             dataset.root.display()
         )));
+    }
+    if let Some(n) = options.max_features {
+        let capacity = match options.profile {
+            Profile::Full => HOST_MAX_POINTS,
+            Profile::Embedded => EMBEDDED_MAX_POINTS,
+        };
+        if n == 0 || n > capacity {
+            return Err(Error::data(format!(
+                "--features {n}: a keyframe keeps 1 to {capacity} keypoints with the {} profile \
+                 (its tracker's capacity)",
+                match options.profile {
+                    Profile::Full => "full",
+                    Profile::Embedded => "embedded",
+                }
+            )));
+        }
     }
     dataset.check_camera()?;
     // The embedded profile halves 640x480 frames on the way in.

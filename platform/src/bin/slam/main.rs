@@ -134,6 +134,10 @@ struct RunArgs {
     /// the local BA of `--backend local-ba` or `full`, else 1).
     #[arg(long, value_name = "CELLS")]
     dynamic_cell_dilation: Option<u8>,
+    /// Keypoints a keyframe keeps at most, as ORB-SLAM's `nFeatures` (default 500 at 640x480
+    /// with the full tracker, 200 with the embedded one; at most 1000 and 200).
+    #[arg(long, value_name = "N")]
+    features: Option<usize>,
     /// Also write every point the rejection saw, per frame, to this CSV file (frame,
     /// landmark, x, y, score, fate, on_mask).
     #[arg(long, value_name = "FILE.csv")]
@@ -580,6 +584,7 @@ fn run(args: &RunArgs) -> Result<()> {
         keep_points: args.dynamic_points.is_some(),
         cell_memory_frames: args.dynamic_cell_memory,
         cell_dilation: args.dynamic_cell_dilation,
+        max_features: args.features,
         profile: match args.profile {
             ProfileArg::Full => platform::profile::Profile::Full,
             ProfileArg::Embedded => platform::profile::Profile::Embedded,
