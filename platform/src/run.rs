@@ -173,6 +173,10 @@ pub struct RunOptions {
     /// its local bundle adjustment, else the tracker's, `DynamicRejectionConfig::cell_dilation`;
     /// see `docs/decisions.md`).
     pub cell_dilation: Option<u8>,
+    /// The share of the pose's outliers a frame needs before they mark cells (default 5% when
+    /// the back end runs its local bundle adjustment, else the tracker's,
+    /// `DynamicRejectionConfig::min_pose_outlier_share`, 0; see `docs/decisions.md`).
+    pub pose_outlier_share: Option<f64>,
     /// Keypoints a keyframe keeps at most (default: the profile's, 500 for the full tracker at
     /// 640x480, [`EMBEDDED_MAX_POINTS`] for the embedded one); at most the tracker's capacity
     /// ([`HOST_MAX_POINTS`] or [`EMBEDDED_MAX_POINTS`]), or the run is refused.
@@ -204,6 +208,7 @@ impl Default for RunOptions {
             keep_points: false,
             cell_memory_frames: None,
             cell_dilation: None,
+            pose_outlier_share: None,
             max_features: None,
             profile: Profile::Full,
             backend: Some(BackendChoice {
@@ -240,6 +245,17 @@ impl RunOptions {
             // seeds 1-10, median 0.45 cm and worst 0.61 against 0.63 and 5.32.
             None if local_ba => cfg.dynamic.cell_dilation = 0,
             None => {}
+        }
+        // With local BA, the pose's outliers mark cells only on frames where they are 5% of
+        // the points or more: room-static seeds 1-10, rejection on, median 0.34 cm against
+        // 0.40 (0.36 off); room-walking 0.50 against 0.45 (1.75 off).
+        let share = match self.pose_outlier_share {
+            Some(s) => Some(s),
+            None if local_ba => Some(0.05),
+            None => None,
+        };
+        if let Some(s) = share {
+            cfg.dynamic.min_pose_outlier_share = fixed::types::U0F16::saturating_from_num(s);
         }
         if let Some(g) = self.gate {
             cfg.gate = g;

@@ -134,6 +134,11 @@ struct RunArgs {
     /// the local BA of `--backend local-ba` or `full`, else 1).
     #[arg(long, value_name = "CELLS")]
     dynamic_cell_dilation: Option<u8>,
+    /// The share of the points given to the pose that must be its outliers on a frame before
+    /// they mark cells free of keyframe points, 0 to 1 (default 0.05 with the local BA of
+    /// `--backend local-ba` or `full`, else 0: every frame).
+    #[arg(long, value_name = "FRACTION", value_parser = share_arg)]
+    dynamic_outlier_share: Option<f64>,
     /// Keypoints a keyframe keeps at most, as ORB-SLAM's `nFeatures` (default 500 at 640x480
     /// with the full tracker, 200 with the embedded one; at most 1000 and 200).
     #[arg(long, value_name = "N")]
@@ -584,6 +589,7 @@ fn run(args: &RunArgs) -> Result<()> {
         keep_points: args.dynamic_points.is_some(),
         cell_memory_frames: args.dynamic_cell_memory,
         cell_dilation: args.dynamic_cell_dilation,
+        pose_outlier_share: args.dynamic_outlier_share,
         max_features: args.features,
         profile: match args.profile {
             ProfileArg::Full => platform::profile::Profile::Full,
@@ -918,6 +924,16 @@ fn map(args: &MapArgs) -> Result<()> {
         t += &format!("wrote             {}\n", f.display());
     }
     emit(&t)
+}
+
+/// A share from 0 to 1 (`--dynamic-outlier-share`).
+fn share_arg(v: &str) -> std::result::Result<f64, String> {
+    match v.parse::<f64>() {
+        Ok(s) if (0.0..=1.0).contains(&s) => Ok(s),
+        _ => Err(format!(
+            "'{v}': expected a share from 0 to 1, for example 0.05"
+        )),
+    }
 }
 
 fn main() -> ExitCode {

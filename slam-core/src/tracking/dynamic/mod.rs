@@ -24,7 +24,7 @@ pub mod prior;
 pub mod record;
 pub mod voting;
 
-use fixed::types::U0F8;
+use fixed::types::{U0F16, U0F8};
 use heapless::Vec;
 
 pub use cells::{DynamicCells, MAX_DYNAMIC_CELLS};
@@ -70,6 +70,12 @@ pub struct DynamicRejectionConfig {
     /// A cell where at least this many of the points the pose rejected lie, and no fewer than
     /// it accepted, is marked too; 0 turns this off. Default 2.
     pub min_pose_outliers_per_cell: u8,
+    /// The pose's outliers mark cells only on a frame where they are at least this share of
+    /// the points given to the pose. Default 0 (every frame). Where nothing moves, a few
+    /// outliers a frame (a median of 0.5-0.8% on room-static, 4.4-4.8% at the 99th percentile)
+    /// still gather in a cell now and then and keep it out of the next keyframe; a moving
+    /// object makes many (4.6-4.9% at the 90th percentile on room-walking, up to 17%).
+    pub min_pose_outlier_share: U0F16,
 }
 
 impl Default for DynamicRejectionConfig {
@@ -90,6 +96,7 @@ impl Default for DynamicRejectionConfig {
             cell_memory_frames: 15,
             cell_dilation: 1,
             min_pose_outliers_per_cell: 2,
+            min_pose_outlier_share: U0F16::ZERO,
         }
     }
 }
@@ -210,6 +217,12 @@ impl<const N: usize> DynamicState<N> {
         let mut outlier: Vec<bool, M> = Vec::new();
         for &s in set.status() {
             let _ = outlier.push(!s);
+        }
+        // outliers / points < share, in integers: at most M points (u16), a share under 2^16.
+        let outliers = outlier.iter().filter(|&&o| o).count();
+        let share = usize::from(cfg.min_pose_outlier_share.to_bits());
+        if outliers.saturating_mul(1 << 16) < share.saturating_mul(outlier.len()) {
+            return 0;
         }
         self.cells.mark_where_mostly(
             set.current_pixels(),
@@ -341,4 +354,47 @@ pub fn remove_off_epipolar<const N: usize>(
     }
     state.retire(set, Fate::Epipolar);
     summary
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Point2;
+
+    /// 100 points on a 640x480 frame, 4 of them pose outliers in one 32-pixel cell: they mark
+    /// it when the share gate is off or below 4%, and mark nothing when it asks for 5%.
+    #[test]
+    fn pose_outliers_mark_cells_only_past_the_share() {
+        let marked = |share: f32| -> (usize, bool) {
+            let mut set = CorrespondenceSet::<100>::new();
+            for i in 0..100u16 {
+                let (x, y) = if i < 4 {
+                    (100.0 + f32::from(i), 100.0)
+                } else {
+                    (
+                        f32::from(i % 20) * 32.0 + 8.0,
+                        200.0 + f32::from(i / 20) * 32.0,
+                    )
+                };
+                assert!(set.push(i, Point2::from_f32(x, y), Point2::from_f32(x, y), [0.0; 3]));
+            }
+            let (_, status) = set.columns_mut();
+            for s in status.iter_mut().take(4) {
+                *s = false;
+            }
+            let cfg = DynamicRejectionConfig {
+                min_pose_outlier_share: U0F16::from_num(share),
+                ..DynamicRejectionConfig::default()
+            };
+            let mut state = DynamicState::<100>::new();
+            state.begin_frame(640, 480, &cfg);
+            let n = state.mark_pose_outliers(&set, &cfg);
+            (n, state.cells().contains(&Point2::from_f32(101.0, 100.0)))
+        };
+        let (n, hit) = marked(0.0);
+        assert!(n >= 1 && hit, "gate off: {n} cells");
+        let (n, hit) = marked(0.035);
+        assert!(n >= 1 && hit, "share 3.5%: {n} cells");
+        assert_eq!(marked(0.05), (0, false));
+    }
 }
