@@ -230,31 +230,21 @@ impl RunOptions {
             Profile::Full => TrackerConfig::new(width, height),
             Profile::Embedded => embedded_config(),
         };
+        if self
+            .backend
+            .as_ref()
+            .is_some_and(|b| b.mode == BackendMode::LocalBundleAdjustment)
+        {
+            cfg.dynamic = cfg.dynamic.for_local_bundle_adjustment();
+        }
         cfg.dynamic.enabled = self.dynamic_rejection;
         if let Some(m) = self.cell_memory_frames {
             cfg.dynamic.cell_memory_frames = m;
         }
-        let local_ba = self
-            .backend
-            .as_ref()
-            .is_some_and(|b| b.mode == BackendMode::LocalBundleAdjustment);
-        match self.cell_dilation {
-            Some(d) => cfg.dynamic.cell_dilation = d,
-            // With local BA, blocking only the marked cells keeps more static points in the
-            // keyframes, and the BA's robust weights take the movers that get in: room-walking
-            // seeds 1-10, median 0.45 cm and worst 0.61 against 0.63 and 5.32.
-            None if local_ba => cfg.dynamic.cell_dilation = 0,
-            None => {}
+        if let Some(d) = self.cell_dilation {
+            cfg.dynamic.cell_dilation = d;
         }
-        // With local BA, the pose's outliers mark cells only on frames where they are 5% of
-        // the points or more: room-static seeds 1-10, rejection on, median 0.34 cm against
-        // 0.40 (0.36 off); room-walking 0.50 against 0.45 (1.75 off).
-        let share = match self.pose_outlier_share {
-            Some(s) => Some(s),
-            None if local_ba => Some(0.05),
-            None => None,
-        };
-        if let Some(s) = share {
+        if let Some(s) = self.pose_outlier_share {
             cfg.dynamic.min_pose_outlier_share = fixed::types::U0F16::saturating_from_num(s);
         }
         if let Some(g) = self.gate {
@@ -349,18 +339,14 @@ pub fn run_dataset(
         )));
     }
     if let Some(n) = options.max_features {
-        let capacity = match options.profile {
-            Profile::Full => HOST_MAX_POINTS,
-            Profile::Embedded => EMBEDDED_MAX_POINTS,
+        let (capacity, profile) = match options.profile {
+            Profile::Full => (HOST_MAX_POINTS, "full"),
+            Profile::Embedded => (EMBEDDED_MAX_POINTS, "embedded"),
         };
         if n == 0 || n > capacity {
             return Err(Error::data(format!(
-                "--features {n}: a keyframe keeps 1 to {capacity} keypoints with the {} profile \
-                 (its tracker's capacity)",
-                match options.profile {
-                    Profile::Full => "full",
-                    Profile::Embedded => "embedded",
-                }
+                "--features {n}: a keyframe keeps 1 to {capacity} keypoints with the {profile} \
+                 profile (its tracker's capacity)"
             )));
         }
     }

@@ -37,6 +37,11 @@ pub const MAX_CANDIDATES: usize = 4096;
 /// Largest Lucas-Kanade window radius in pixels (the window is `2 * radius + 1` wide).
 pub const MAX_LK_WINDOW_RADIUS: usize = 10;
 
+/// Whether the target has 128-bit integer vectors (SSE2 on x86-64, NEON on AArch64), which the
+/// row kernels of the pyramid, FAST and Lucas-Kanade are shaped for; on scalar cores (Cortex-M)
+/// they take shapes with less work per lane.
+pub const VECTOR_TARGET: bool = cfg!(any(target_arch = "x86_64", target_arch = "aarch64"));
+
 /// Pyramidal Lucas-Kanade parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]

@@ -23,7 +23,7 @@ mod semihosting;
 mod timer;
 
 use slam_core::config::{PyramidConfig, DEFAULT_PYRAMID_LEVELS, DEFAULT_PYRAMID_SCALE};
-use slam_core::conformance::FrameReport;
+use slam_core::conformance::{median_max, FrameReport};
 use slam_core::sensor::memory::MemorySource;
 use slam_core::tracking::tracker_pixel_bytes;
 use slam_core::{
@@ -102,14 +102,6 @@ fn calibrate() -> u64 {
         ));
     }
     ipt
-}
-
-/// Median and largest of `counts` (sorted in place); 0 for none.
-fn median_max(counts: &mut [u64]) -> (u64, u64) {
-    counts.sort_unstable();
-    let median = counts.get(counts.len() / 2).copied().unwrap_or(0);
-    let max = counts.last().copied().unwrap_or(0);
-    (median, max)
 }
 
 /// The Rust entry, called once by `_start` (`boot.rs`).

@@ -35,14 +35,6 @@ impl Clock for InstructionClock {
     }
 }
 
-/// Median and largest of `counts` (sorted in place); 0 for none.
-pub fn median_max(counts: &mut [u64]) -> (u64, u64) {
-    counts.sort_unstable();
-    let median = counts.get(counts.len() / 2).copied().unwrap_or(0);
-    let max = counts.last().copied().unwrap_or(0);
-    (median, max)
-}
-
 /// Calibrates the timer and prints the calibration; `None` when ticks do not grow linearly with
 /// the instruction count (QEMU started without `-icount shift=0`, or real hardware).
 pub fn calibrate() -> Option<u32> {

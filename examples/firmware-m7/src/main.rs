@@ -29,7 +29,7 @@ mod timer;
 use board::{calibrate, fail, selftest, InstructionClock};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
-use slam_core::conformance::FrameReport;
+use slam_core::conformance::{median_max, FrameReport};
 use slam_core::sensor::memory::MemorySource;
 use slam_core::tracking::embedded::{
     embedded_config, EmbeddedResources, EmbeddedTracker, EMBEDDED_PIXEL_BYTES,
@@ -122,7 +122,7 @@ fn main() -> ! {
         }
         frames += 1;
     }
-    let (median, max) = board::median_max(&mut INSTRUCTIONS[..frames.min(MAX_FRAMES)]);
+    let (median, max) = median_max(&mut INSTRUCTIONS[..frames.min(MAX_FRAMES)]);
     hprintln!(
         "summary frames={} tracked={} lost={} instructions_median={} instructions_max={} stack_peak_bytes={}",
         frames,

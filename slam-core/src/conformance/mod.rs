@@ -9,6 +9,7 @@
 //! - [`object`]: the same for the object tracker ([`object::ObjectReport`]).
 //! - [`backend`]: the back end's lines per keyframe and of the final map
 //!   ([`backend::BackendKeyframeReport`], [`backend::MapReport`]).
+//! - [`summary`]: the median and largest instruction counts of a run's `summary` line.
 //! - [`smoke`]: the detector smoke run on the built-in test image.
 //! - [`test_pattern`]: that deterministic synthetic image.
 
@@ -17,9 +18,11 @@ pub mod checksum;
 pub mod object;
 pub mod report;
 pub mod smoke;
+pub mod summary;
 pub mod test_pattern;
 
 pub use backend::{map_checksum, BackendKeyframeReport, MapKeyframeLine, MapReport};
 pub use checksum::{keypoint_checksum, Fnv1a, FrameChecksums};
 pub use object::{object_corner_checksum, ObjectReport};
 pub use report::FrameReport;
+pub use summary::median_max;

@@ -704,7 +704,7 @@ pub enum FastKernel {
 
 impl FastKernel {
     /// The kernel [`detect`] uses on this target: `Blocks` with SIMD, `Pixels` without.
-    pub const DEFAULT: FastKernel = if cfg!(any(target_arch = "x86_64", target_arch = "aarch64")) {
+    pub const DEFAULT: FastKernel = if crate::config::VECTOR_TARGET {
         FastKernel::Blocks
     } else {
         FastKernel::Pixels

@@ -25,7 +25,7 @@
 
 use fixed::types::I16F16;
 
-use crate::config::{LkConfig, MAX_LK_WINDOW_RADIUS};
+use crate::config::{LkConfig, MAX_LK_WINDOW_RADIUS, VECTOR_TARGET};
 use crate::geometry::Point2;
 use crate::image::pyramid::level_scale_q16;
 use crate::image::{FrameAccess, ImageView, Pyramid};
@@ -373,9 +373,6 @@ type LevelTracker =
 /// 95.8 M separate, 113.6 M fused. On the Cortex-M7 fused is 3.5% fewer (`docs/decisions.md`).
 const FUSED_ROWS: bool = !cfg!(target_arch = "x86_64");
 
-/// Whether the target has 128-bit integer vectors (SSE2, NEON) for the row kernels.
-const VECTOR_TARGET: bool = cfg!(any(target_arch = "x86_64", target_arch = "aarch64"));
-
 /// The level tracker for a window `side` samples wide. With vectors: rows of 8, 16 or 24
 /// samples (whole vectors), the fewest that hold the window, and templates one vector wider,
 /// for the gradients' neighbours. On scalar cores (Cortex-M) every lane is an instruction, so
@@ -383,8 +380,10 @@ const VECTOR_TARGET: bool = cfg!(any(target_arch = "x86_64", target_arch = "aarc
 /// window and its two neighbours), which compute the same values with less work: the padding
 /// lanes only ever add zeros.
 fn level_tracker(side: usize) -> LevelTracker {
+    if side == 7 && !VECTOR_TARGET {
+        return track_level::<7, 9>;
+    }
     match side.div_ceil(8) {
-        _ if side == 7 && !VECTOR_TARGET => track_level::<7, 9>,
         1 => track_level::<8, 16>,
         2 => track_level::<16, 24>,
         _ => track_level::<24, 32>,

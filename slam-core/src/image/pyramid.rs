@@ -516,7 +516,7 @@ fn downsample_taps<const T: usize>(
 fn downsample_121(src: &ImageView<'_>, dst: &mut ImageViewMut<'_>, scale: U16F16, row: &mut [u8]) {
     // With SIMD the four weights vectorise better in the vertical pass (callgrind on x86-64:
     // 7.2M against 7.5M instructions per 640x480 build); the same values either way.
-    if cfg!(any(target_arch = "x86_64", target_arch = "aarch64")) {
+    if crate::config::VECTOR_TARGET {
         downsample_121_with::<true>(src, dst, scale, row);
     } else {
         downsample_121_with::<false>(src, dst, scale, row);

@@ -48,7 +48,9 @@ use slam_core::backend::embedded::{
 use slam_core::backend::embedded::{
     EMBEDDED_BA_LANDMARKS, EMBEDDED_BA_OBSERVATIONS, EMBEDDED_BA_POSES,
 };
-use slam_core::conformance::{BackendKeyframeReport, FrameReport, MapKeyframeLine, MapReport};
+use slam_core::conformance::{
+    median_max, BackendKeyframeReport, FrameReport, MapKeyframeLine, MapReport,
+};
 use slam_core::map::keyframe_map::{KeyframeRecord, Landmark, MapObservation};
 use slam_core::optim::bundle::LocalBundle;
 use slam_core::sensor::memory::MemorySource;
@@ -204,10 +206,10 @@ fn main() -> ! {
         hprintln!("{}", MapKeyframeLine { keyframe: k });
     }
     let n = frames.min(MAX_FRAMES);
-    let (median, max) = board::median_max(&mut INSTRUCTIONS[..n]);
-    let (tracker_median, _) = board::median_max(&mut TRACKER_INSTRUCTIONS[..n]);
+    let (median, max) = median_max(&mut INSTRUCTIONS[..n]);
+    let (tracker_median, _) = median_max(&mut TRACKER_INSTRUCTIONS[..n]);
     let (kf_median, kf_max) =
-        board::median_max(&mut KEYFRAME_INSTRUCTIONS[..keyframes.min(MAX_KEYFRAMES)]);
+        median_max(&mut KEYFRAME_INSTRUCTIONS[..keyframes.min(MAX_KEYFRAMES)]);
     hprintln!(
         "summary frames={} tracked={} lost={} keyframes={} instructions_median={} instructions_max={} tracker_instructions_median={} keyframe_instructions_median={} keyframe_instructions_max={} local_ba_instructions_max={} landmarks={} observations={} retired={} stack_peak_bytes={}",
         frames,

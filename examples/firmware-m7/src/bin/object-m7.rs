@@ -34,7 +34,7 @@ mod timer;
 use board::{calibrate, fail, selftest, InstructionClock};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
-use slam_core::conformance::{object_corner_checksum, ObjectReport};
+use slam_core::conformance::{median_max, object_corner_checksum, ObjectReport};
 use slam_core::object::embedded::{
     embedded_object_config, EmbeddedObjectRedetector, EmbeddedObjectResources,
     EmbeddedObjectTracker, OBJECT_EMBEDDED_PIXEL_BYTES,
@@ -125,7 +125,7 @@ fn main() -> ! {
         frames += 1;
     }
     let redetections = tracker.output(0).map_or(0, |o| o.redetections);
-    let (median, max) = board::median_max(&mut INSTRUCTIONS[..frames.min(MAX_FRAMES)]);
+    let (median, max) = median_max(&mut INSTRUCTIONS[..frames.min(MAX_FRAMES)]);
     hprintln!(
         "summary frames={} tracked={} lost={} redetections={} instructions_median={} instructions_max={} stack_peak_bytes={}",
         frames,

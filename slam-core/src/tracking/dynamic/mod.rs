@@ -101,6 +101,22 @@ impl Default for DynamicRejectionConfig {
     }
 }
 
+impl DynamicRejectionConfig {
+    /// The settings for a tracker whose keyframes a local bundle adjustment refines, whose
+    /// robust weights take the movers that reach a keyframe: a marked cell blocks only itself
+    /// (`cell_dilation` 0) and the pose's outliers mark cells only on frames where they are at
+    /// least 5% of the points (`min_pose_outlier_share`). With the back end, seeds 1-10, median
+    /// (worst): room-walking 0.50 (0.88) cm against 0.63 (5.32) with the defaults, room-static
+    /// 0.38 (0.62) against 0.36 (0.75) with the rejection off (`docs/decisions.md`).
+    pub fn for_local_bundle_adjustment(self) -> Self {
+        Self {
+            cell_dilation: 0,
+            min_pose_outlier_share: U0F16::saturating_from_num(0.05),
+            ..self
+        }
+    }
+}
+
 /// What the RANSAC on the fundamental matrix found on one frame.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -214,15 +230,16 @@ impl<const N: usize> DynamicState<N> {
         if cfg.min_pose_outliers_per_cell == 0 {
             return 0;
         }
-        let mut outlier: Vec<bool, M> = Vec::new();
-        for &s in set.status() {
-            let _ = outlier.push(!s);
-        }
-        // outliers / points < share, in integers: at most M points (u16), a share under 2^16.
-        let outliers = outlier.iter().filter(|&&o| o).count();
+        // outliers / points < share, in integers (a share under 2^16).
+        let status = set.status();
+        let outliers = status.iter().filter(|&&s| !s).count();
         let share = usize::from(cfg.min_pose_outlier_share.to_bits());
-        if outliers.saturating_mul(1 << 16) < share.saturating_mul(outlier.len()) {
+        if outliers.saturating_mul(1 << 16) < share.saturating_mul(status.len()) {
             return 0;
+        }
+        let mut outlier: Vec<bool, M> = Vec::new();
+        for &s in status {
+            let _ = outlier.push(!s);
         }
         self.cells.mark_where_mostly(
             set.current_pixels(),
