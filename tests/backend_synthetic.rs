@@ -3,10 +3,12 @@
 //! the refined trajectory is closer to the truth than the tracker's alone (by a quarter at
 //! least), and the run's keyframes share landmarks.
 
+use slam::platform::backend::BackendTally;
 use slam::platform::image::to_gray;
 use slam::platform::run::{track_frames, BackendChoice, FrameSource, HostFrame, MapFiles, Tracked};
 use slam::platform::synth::scene::Scene;
 use slam::platform::synth::{Scratch, Synthesizer};
+use slam::platform::trajectory::Trajectory;
 use slam::slam_core::backend::BackendMode;
 use slam::slam_core::{PinholeCamera, TrackerConfig};
 
@@ -78,7 +80,38 @@ fn the_back_end_refines_room_static() {
     let on = run(Some(BackendChoice {
         mode: BackendMode::LocalBundleAdjustment,
         loop_closing: true,
+        worker_thread: true,
     }));
+    // The back end's thread changes where its work runs, not what it gives.
+    let frame_path = run(Some(BackendChoice {
+        mode: BackendMode::LocalBundleAdjustment,
+        loop_closing: true,
+        worker_thread: false,
+    }));
+    let poses = |t: &Trajectory| -> Vec<(f64, [f64; 7])> {
+        t.poses
+            .iter()
+            .map(|p| {
+                let (v, q) = (p.pose.translation.vector, p.pose.rotation.coords);
+                (p.stamp, [v.x, v.y, v.z, q.x, q.y, q.z, q.w])
+            })
+            .collect()
+    };
+    assert_eq!(
+        poses(&on.trajectory),
+        poses(&frame_path.trajectory),
+        "the thread must give the frame path's trajectory"
+    );
+    assert_eq!(poses(&on.keyframes), poses(&frame_path.keyframes));
+    let untimed = |t: &Tracked| {
+        t.backend.map(|b| BackendTally {
+            seconds: 0.0,
+            slowest_loop_seconds: 0.0,
+            ..b
+        })
+    };
+    assert_eq!(untimed(&on), untimed(&frame_path));
+    assert_eq!(on.loops, frame_path.loops);
     assert_eq!(off.trajectory.len(), frames, "tracker alone lost frames");
     assert_eq!(
         on.trajectory.len(),

@@ -2,10 +2,12 @@
 """Ours (back end off and full) beside the C++ OpenCV front end, on the same frames, one after
 another in the same sitting: ATE rmse and the median / p99 time per frame.
 
-usage: backend_vs_opencv.py [--slam BIN] [--peer SCRIPT] [--features N,N...] DATASET...
+usage: backend_vs_opencv.py [--slam BIN] [--peer SCRIPT] [--features N,N...] [--frame-path]
+                            DATASET...
 
 `--features N,N...` adds a column per N: ours, full, with `slam run --features N` (the keyframe
-feature cap; the default is 500).
+feature cap; the default is 500). `--frame-path` adds a column: ours, full, with the back end
+on the frame path (`slam run --backend-thread off`; by default it runs on a thread of its own).
 
 Each DATASET is a TUM folder written by `slam synth` (camera 525 525 319.5 239.5, depth factor
 5000, groundtruth.txt) or a 7-Scenes folder (frame-XXXXXX.pose.txt; its ground truth is turned
@@ -66,9 +68,10 @@ def ate(slam, gt, est):
     return json.loads(o.stdout)["ate"]["m"]["rmse"]
 
 
-def ours(slam, dataset, backend, tmp, features=None):
-    out = os.path.join(tmp, f"ours-{backend}-{features}")
+def ours(slam, dataset, backend, tmp, features=None, thread=True):
+    out = os.path.join(tmp, f"ours-{backend}-{features}-{thread}")
     cap = ["--features", str(features)] if features else []
+    cap += [] if thread else ["--backend-thread", "off"]
     o = subprocess.run(
         [slam, "run", dataset, "--backend", backend, "--out", out, "--json"] + cap,
         capture_output=True, text=True, check=True,
@@ -90,21 +93,27 @@ def main():
     ap.add_argument("--peer", default=os.path.join(ROOT, "..", "shared", "peers", "opencv-frontend.sh"))
     ap.add_argument("--features", type=lambda v: [int(x) for x in v.split(",")], default=[],
                     help="comma-separated feature caps, e.g. 200,150")
+    ap.add_argument("--frame-path", action="store_true",
+                    help="add ours, full, with the back end on the frame path")
     ap.add_argument("datasets", nargs="+")
     a = ap.parse_args()
-    extra_cols = "".join(f" ours, full, {n} features |" for n in a.features)
+    extra_cols = " ours, full, back end on the frame path |" if a.frame_path else ""
+    extra_cols += "".join(f" ours, full, {n} features |" for n in a.features)
+    ncols = len(a.features) + int(a.frame_path)
     print("| sequence | ours, back end off: ATE cm / median ms / p99 ms | ours, full |" + extra_cols + " C++ OpenCV peer |")
-    print("|---|---|---|" + "---|" * len(a.features) + "---|")
+    print("|---|---|---|" + "---|" * ncols + "---|")
     for d in a.datasets:
         with tempfile.TemporaryDirectory() as tmp:
             gt, extra = ground_truth(d, tmp)
             cells = []
-            runs = [("off", None), ("full", None)] + [("full", n) for n in a.features] + [("peer", None)]
-            for run, n in runs:
+            runs = [("off", None, True), ("full", None, True)]
+            runs += [("full", None, False)] if a.frame_path else []
+            runs += [("full", n, True) for n in a.features] + [("peer", None, True)]
+            for run, n, thread in runs:
                 if run == "peer":
                     est, med, p99, lost = peer(a.peer, d, extra, tmp)
                 else:
-                    est, med, p99, lost = ours(a.slam, d, run, tmp, n)
+                    est, med, p99, lost = ours(a.slam, d, run, tmp, n, thread)
                 cells.append(f"{100 * ate(a.slam, gt, est):.2f} / {med:.2f} / {p99:.2f}" + (f" ({lost} lost)" if lost else ""))
             print(f"| {os.path.basename(d.rstrip('/'))} | " + " | ".join(cells) + " |", flush=True)
 

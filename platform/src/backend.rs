@@ -15,7 +15,8 @@ use slam_core::backend::{
     MapRelocaliseReport,
 };
 use slam_core::map::keyframe_map::{KeyframeMap, KeyframeRecord, Landmark, MapObservation};
-use slam_core::{FrameOutput, Pose, Tracker, TrackingState};
+use slam_core::tracking::Keyframe;
+use slam_core::{FrameOutput, NoClock, PinholeCamera, Pose, Tracker, TrackingState};
 
 use crate::pose::isometry_from_pose;
 use crate::run::boxed;
@@ -276,6 +277,11 @@ pub struct BackendChoice {
     pub mode: BackendMode,
     /// Close loops too (after the local bundle adjustment).
     pub loop_closing: bool,
+    /// Run each keyframe's back-end work (association, local bundle adjustment, loop
+    /// closing) on a thread of its own, as ORB-SLAM's local mapping does, while the next
+    /// frame is read; the results reach the tracker before it takes that frame, so the
+    /// trajectory is the same as without the thread. Off: on the frame path.
+    pub worker_thread: bool,
 }
 
 /// The map files of a run (`slam run --load-map`, `--save-map`).
@@ -291,8 +297,12 @@ pub struct MapFiles {
 /// The back end over one run's frames: it takes each frame after the tracker, and gives the
 /// refined trajectory, its tally and the loops closed at the end.
 pub struct BackendRun<'s, const N: usize> {
-    backend: HostBackend<'s, N>,
-    closer: Option<Box<HostLoopCloser>>,
+    /// The back end and the loop closer; on the worker while a keyframe's job runs.
+    parts: Option<BackendParts<'s, N>>,
+    /// The worker thread (`None`: the back end runs on the frame path).
+    worker: Option<BackendWorker<'s, N>>,
+    /// Copies of the keyframes a job takes (reused).
+    spare: Vec<Keyframe<N>>,
     refined: RefinedTrajectory,
     /// The stamp of every tracker frame processed, by frame number.
     stamps: HashMap<u32, f64>,
@@ -326,8 +336,121 @@ pub struct BackendOutcome {
     pub loops: Vec<(f64, f64)>,
 }
 
+/// The back end and its loop closer, which move to the worker thread for a keyframe's job
+/// and back.
+struct BackendParts<'s, const N: usize> {
+    backend: HostBackend<'s, N>,
+    closer: Option<Box<HostLoopCloser>>,
+}
+
+/// One keyframe's back-end work, sent to the worker.
+struct Job<'s, const N: usize> {
+    parts: BackendParts<'s, N>,
+    /// The keyframes to take, oldest first (copies of the tracker's).
+    keyframes: Vec<Keyframe<N>>,
+    camera: PinholeCamera,
+    size: (usize, usize),
+    measured: bool,
+    close_loops: bool,
+}
+
+/// A job done, sent back by the worker.
+struct Done<'s, const N: usize> {
+    parts: BackendParts<'s, N>,
+    keyframes: Vec<Keyframe<N>>,
+    report: Result<BackendReport, slam_core::Error>,
+    seconds: f64,
+    /// The loop search and its seconds (when loops are closed).
+    loop_search: Option<(LoopReport, f64)>,
+}
+
+impl<'s, const N: usize> Job<'s, N> {
+    /// Association, insertion and the local bundle adjustment, then the loop search.
+    fn run(mut self) -> Done<'s, N> {
+        let t = std::time::Instant::now();
+        let backend = &mut self.parts.backend;
+        let report = backend.take_keyframes(
+            self.keyframes.iter(),
+            &self.camera,
+            self.size,
+            self.measured,
+            &mut NoClock,
+        );
+        let seconds = t.elapsed().as_secs_f64();
+        let loop_search = match (self.close_loops, self.parts.closer.as_deref_mut()) {
+            (true, Some(closer)) if report.is_ok() => {
+                let t = std::time::Instant::now();
+                let lr = backend.close_loop_in_map(&self.camera, closer);
+                Some((lr, t.elapsed().as_secs_f64()))
+            }
+            _ => None,
+        };
+        Done {
+            parts: self.parts,
+            keyframes: self.keyframes,
+            report,
+            seconds,
+            loop_search,
+        }
+    }
+}
+
+/// The thread that runs the back end's keyframe jobs off the frame path (ORB-SLAM's local
+/// mapping thread): one job at a time, each taken back after the next frame.
+struct BackendWorker<'s, const N: usize> {
+    jobs: std::sync::mpsc::Sender<Job<'s, N>>,
+    done: std::sync::mpsc::Receiver<Done<'s, N>>,
+    /// A job is out.
+    busy: bool,
+}
+
+/// Stack of the worker thread: the bundle adjustment's and the loop search's locals.
+const WORKER_STACK_BYTES: usize = 16 << 20;
+
+impl<'s, const N: usize> BackendWorker<'s, N> {
+    /// Starts the worker in `scope`; it ends when the worker is dropped.
+    fn spawn<'scope, 'env>(scope: &'scope std::thread::Scope<'scope, 'env>) -> crate::Result<Self>
+    where
+        's: 'scope,
+    {
+        let (jobs, job_rx) = std::sync::mpsc::channel::<Job<'s, N>>();
+        let (done_tx, done) = std::sync::mpsc::channel();
+        std::thread::Builder::new()
+            .name("backend".to_string())
+            .stack_size(WORKER_STACK_BYTES)
+            .spawn_scoped(scope, move || {
+                while let Ok(job) = job_rx.recv() {
+                    if done_tx.send(job.run()).is_err() {
+                        break;
+                    }
+                }
+            })
+            .map_err(|e| {
+                crate::Error::data(format!(
+                    "cannot start the back end's thread ({WORKER_STACK_BYTES} bytes of stack): {e}"
+                ))
+            })?;
+        Ok(Self {
+            jobs,
+            done,
+            busy: false,
+        })
+    }
+}
+
+/// The error of a worker that stopped (it panicked).
+fn worker_stopped() -> crate::Error {
+    crate::Error::data("the back end's thread stopped".to_string())
+}
+
+/// A core error of the back end, for a person.
+fn core_error(e: slam_core::Error) -> crate::Error {
+    crate::Error::data(e.to_string())
+}
+
 impl<'s, const N: usize> BackendRun<'s, N> {
-    /// The back end `choice` asks for, over `storage`.
+    /// The back end `choice` asks for, over `storage`, on the frame path (see
+    /// [`BackendRun::start_worker`]).
     pub fn new(
         storage: &'s mut HostBackendStorage<N>,
         choice: BackendChoice,
@@ -336,11 +459,13 @@ impl<'s, const N: usize> BackendRun<'s, N> {
             true => Some(boxed(HostLoopCloser::new)?),
             false => None,
         };
+        let backend = storage
+            .backend(backend_config(choice.mode))
+            .map_err(|e| crate::Error::data(e.to_string()))?;
         Ok(Self {
-            backend: storage
-                .backend(backend_config(choice.mode))
-                .map_err(|e| crate::Error::data(e.to_string()))?,
-            closer,
+            parts: Some(BackendParts { backend, closer }),
+            worker: None,
+            spare: Vec::new(),
             refined: RefinedTrajectory::default(),
             stamps: HashMap::new(),
             tally: BackendTally::default(),
@@ -348,6 +473,89 @@ impl<'s, const N: usize> BackendRun<'s, N> {
             loop_closing: choice.loop_closing,
             anchoring: false,
         })
+    }
+
+    /// Moves each keyframe's work to a thread of `scope` ([`BackendChoice::worker_thread`]).
+    /// The thread ends when this run is finished or dropped, which must happen inside
+    /// `scope`.
+    pub fn start_worker<'scope, 'env>(
+        &mut self,
+        scope: &'scope std::thread::Scope<'scope, 'env>,
+    ) -> crate::Result<()>
+    where
+        's: 'scope,
+    {
+        if self.worker.is_none() {
+            self.worker = Some(BackendWorker::spawn(scope)?);
+        }
+        Ok(())
+    }
+
+    /// The back end and closer, waiting for the worker's job when one is out; the job's
+    /// reports go to the tally and, with `tracker`, its results to the tracker.
+    fn parts<const K: usize, const C: usize>(
+        &mut self,
+        tracker: Option<&mut Tracker<'_, N, K, C>>,
+    ) -> crate::Result<&mut BackendParts<'s, N>> {
+        if let Some(w) = self.worker.as_mut().filter(|w| w.busy) {
+            w.busy = false;
+            let done = w.done.recv().map_err(|_| worker_stopped())?;
+            self.spare = done.keyframes;
+            let parts = self.parts.insert(done.parts);
+            let mut r = done.report.map_err(core_error)?;
+            if let Some(t) = tracker {
+                if r.local_ba.is_some() {
+                    r.keyframes_adjusted = parts.backend.write_to_tracker(t);
+                }
+                if done.loop_search.as_ref().is_some_and(|l| l.0.corrected) {
+                    parts.backend.write_correction_to_tracker(t);
+                }
+            }
+            self.tally.add(&r, done.seconds);
+            match done.loop_search {
+                Some((lr, seconds)) => self.loop_searched(&lr, seconds),
+                None => {
+                    if let Some(p) = self.parts.as_ref() {
+                        self.refined.update(p.backend.map());
+                    }
+                }
+            }
+        }
+        self.parts.as_mut().ok_or_else(worker_stopped)
+    }
+
+    /// Tallies a loop search and records the loop it closed.
+    fn loop_searched(&mut self, lr: &LoopReport, seconds: f64) {
+        self.tally.add_loop(lr, seconds);
+        let Some(parts) = self.parts.as_ref() else {
+            return;
+        };
+        let map = parts.backend.map();
+        let stamp_of = |id: Option<u32>| self.refined.keyframe_stamp(map.keyframe(id?)?.frame);
+        if let (true, Some(q), Some(m)) = (
+            lr.corrected,
+            stamp_of(lr.query),
+            stamp_of(lr.matched_keyframe),
+        ) {
+            self.loops.push((q, m));
+        }
+        self.refined.update(map);
+    }
+
+    /// The back end and closer with no tracker to give a job's results to (saving, the end).
+    fn settled_parts(&mut self) -> crate::Result<&mut BackendParts<'s, N>> {
+        self.parts::<1, 1>(None)
+    }
+
+    /// Takes back the job of the previous frame's keyframe, when one is out, and gives its
+    /// results to `tracker`. Call it before `tracker` takes the next frame, so that the job
+    /// runs while that frame is read: the results are then those of the back end on the
+    /// frame path. ([`BackendRun::frame`] takes the job back too, a frame late.)
+    pub fn before_frame<const K: usize, const C: usize>(
+        &mut self,
+        tracker: &mut Tracker<'_, N, K, C>,
+    ) -> crate::Result<()> {
+        self.parts(Some(tracker)).map(|_| ())
     }
 
     /// Loads the map saved in `path` and numbers `tracker`'s frames after its keyframes'; the
@@ -359,14 +567,15 @@ impl<'s, const N: usize> BackendRun<'s, N> {
         tracker: &mut Tracker<'_, N, K, C>,
     ) -> crate::Result<()> {
         let bytes = std::fs::read(path).map_err(|e| crate::Error::io(path, e))?;
-        let report = self.backend.load_map(&bytes).map_err(|e| {
+        let parts = self.parts(Some(&mut *tracker))?;
+        let report = parts.backend.load_map(&bytes).map_err(|e| {
             crate::Error::data(format!(
                 "{}: not a map this build can load ({} bytes): {e}",
                 path.display(),
                 bytes.len()
             ))
         })?;
-        let latest = self.backend.latest_frame().ok_or_else(|| {
+        let latest = parts.backend.latest_frame().ok_or_else(|| {
             crate::Error::data(format!(
                 "{}: the map holds no keyframe, so there is nothing to relocalise in",
                 path.display()
@@ -378,8 +587,8 @@ impl<'s, const N: usize> BackendRun<'s, N> {
                 path.display()
             )));
         }
-        if self.closer.is_none() {
-            self.closer = Some(boxed(HostLoopCloser::new)?);
+        if parts.closer.is_none() {
+            parts.closer = Some(boxed(HostLoopCloser::new)?);
         }
         self.anchoring = true;
         self.tally.map_relocalisation = Some(MapRelocalisation {
@@ -389,15 +598,17 @@ impl<'s, const N: usize> BackendRun<'s, N> {
         Ok(())
     }
 
-    /// Saves the map to `path`. Errors name the file.
-    pub fn save_map(&self, path: &Path) -> crate::Result<()> {
-        let mut buf = vec![0u8; self.backend.saved_map_bytes()];
-        let n = self.backend.save_map(&mut buf).map_err(|e| {
+    /// Saves the map to `path` (after the job that is out, if one is). Errors name the file.
+    pub fn save_map(&mut self, path: &Path) -> crate::Result<()> {
+        let error = |e: &dyn std::fmt::Display| {
             crate::Error::data(format!(
                 "{}: the map could not be saved: {e}",
                 path.display()
             ))
-        })?;
+        };
+        let backend = &self.settled_parts()?.backend;
+        let mut buf = vec![0u8; backend.saved_map_bytes()];
+        let n = backend.save_map(&mut buf).map_err(|e| error(&e))?;
         buf.truncate(n);
         std::fs::write(path, &buf).map_err(|e| crate::Error::io(path, e))
     }
@@ -410,10 +621,11 @@ impl<'s, const N: usize> BackendRun<'s, N> {
         tracker: &mut Tracker<'_, N, K, C>,
         out: &mut FrameOutput,
         stamp: f64,
-    ) -> bool {
+    ) -> crate::Result<bool> {
         let t = std::time::Instant::now();
-        let report = match (out.keyframe, self.closer.as_deref_mut()) {
-            (true, Some(closer)) => Some(self.backend.relocalise_in_map(tracker, closer)),
+        let parts = self.parts(Some(&mut *tracker))?;
+        let report = match (out.keyframe, parts.closer.as_deref_mut()) {
+            (true, Some(closer)) => Some(parts.backend.relocalise_in_map(tracker, closer)),
             _ => None,
         };
         let seconds = t.elapsed().as_secs_f64();
@@ -423,7 +635,7 @@ impl<'s, const N: usize> BackendRun<'s, N> {
             m.seconds += seconds;
         }
         let found = report.and_then(|r| r.world_from_camera);
-        match (found, tracker.newest_keyframe()) {
+        Ok(match (found, tracker.newest_keyframe()) {
             (Some(_), Some(kf)) => {
                 // The frame made the keyframe: its pose is the keyframe's, now in the map.
                 out.world_from_camera = Some(kf.world_from_camera);
@@ -441,21 +653,22 @@ impl<'s, const N: usize> BackendRun<'s, N> {
                 out.keyframe = false;
                 false
             }
-        }
+        })
     }
 
-    /// Takes the frame at `stamp` that `tracker` has just processed into `out`: records its
-    /// pose against its keyframe, and when it made a keyframe runs the back end on it (and
-    /// the loop closer). With a loaded map, until the run has relocalised in it, each frame
-    /// is an attempt and `out` is changed to say whether it gave a pose (in the map's frame)
-    /// or none.
+    /// Takes the frame at `stamp` that `tracker` has just processed into `out`: takes back
+    /// the previous keyframe's job when one is out (its refined poses and any loop correction
+    /// go to the tracker), records the frame's pose against its keyframe, and when it made a
+    /// keyframe runs the back end on it and the loop closer (on the worker, or here). With a
+    /// loaded map, until the run has relocalised in it, each frame is an attempt and `out` is
+    /// changed to say whether it gave a pose (in the map's frame) or none.
     pub fn frame<const K: usize, const C: usize>(
         &mut self,
         tracker: &mut Tracker<'_, N, K, C>,
         out: &mut FrameOutput,
         stamp: f64,
-    ) -> Result<(), slam_core::Error> {
-        if self.anchoring && !self.anchor(tracker, out, stamp) {
+    ) -> crate::Result<()> {
+        if self.anchoring && !self.anchor(tracker, out, stamp)? {
             return Ok(());
         }
         self.stamps.insert(tracker.frame(), stamp);
@@ -479,38 +692,72 @@ impl<'s, const N: usize> BackendRun<'s, N> {
             }
         }
         let t = std::time::Instant::now();
-        self.backend.frame_done(tracker);
+        let worker = self.worker.is_some();
+        let loop_closing = self.loop_closing;
+        let parts = self.parts(Some(&mut *tracker))?;
+        parts.backend.frame_done(tracker);
         if !out.keyframe {
             return Ok(());
         }
-        let r = self.backend.keyframe_made(tracker)?;
+        if worker {
+            return self.send_job(tracker);
+        }
+        let r = parts.backend.keyframe_made(tracker).map_err(core_error)?;
+        let loop_search = match parts.closer.as_deref_mut().filter(|_| loop_closing) {
+            Some(c) => {
+                let t = std::time::Instant::now();
+                let lr = parts.backend.close_loop(tracker, c);
+                Some((lr, t.elapsed().as_secs_f64()))
+            }
+            None => None,
+        };
         self.tally.add(&r, t.elapsed().as_secs_f64());
-        if let Some(c) = self.closer.as_deref_mut().filter(|_| self.loop_closing) {
-            let t = std::time::Instant::now();
-            let lr = self.backend.close_loop(tracker, c);
-            self.tally.add_loop(&lr, t.elapsed().as_secs_f64());
-            let map = self.backend.map();
-            let stamp_of = |id: Option<u32>| self.refined.keyframe_stamp(map.keyframe(id?)?.frame);
-            if let (true, Some(q), Some(m)) = (
-                lr.corrected,
-                stamp_of(lr.query),
-                stamp_of(lr.matched_keyframe),
-            ) {
-                self.loops.push((q, m));
+        match loop_search {
+            Some((lr, seconds)) => self.loop_searched(&lr, seconds),
+            None => {
+                if let Some(p) = self.parts.as_ref() {
+                    self.refined.update(p.backend.map());
+                }
             }
         }
-        self.refined.update(self.backend.map());
         Ok(())
     }
 
-    /// The refined trajectory, the tally and the loops.
-    pub fn finish(self) -> BackendOutcome {
+    /// Sends the keyframe `tracker` has just made (and any made before it that the map has
+    /// not taken) to the worker.
+    fn send_job<const K: usize, const C: usize>(
+        &mut self,
+        tracker: &Tracker<'_, N, K, C>,
+    ) -> crate::Result<()> {
+        let (Some(parts), Some(worker)) = (self.parts.take(), self.worker.as_mut()) else {
+            return Err(worker_stopped());
+        };
+        let mut keyframes = std::mem::take(&mut self.spare);
+        keyframes.clear();
+        keyframes.extend(parts.backend.new_keyframes(tracker).cloned());
+        let job = Job {
+            parts,
+            keyframes,
+            camera: *tracker.camera(),
+            size: (tracker.config().width, tracker.config().height),
+            measured: !tracker.config().monocular.enabled,
+            close_loops: self.loop_closing,
+        };
+        worker.jobs.send(job).map_err(|_| worker_stopped())?;
+        worker.busy = true;
+        Ok(())
+    }
+
+    /// The refined trajectory, the tally and the loops (after the job that is out, if one
+    /// is).
+    pub fn finish(mut self) -> crate::Result<BackendOutcome> {
+        self.settled_parts()?;
         let (frames, keyframes) = self.refined.poses();
-        BackendOutcome {
+        Ok(BackendOutcome {
             frames,
             keyframes,
             tally: self.tally,
             loops: self.loops,
-        }
+        })
     }
 }

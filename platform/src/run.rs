@@ -214,6 +214,7 @@ impl Default for RunOptions {
             backend: Some(BackendChoice {
                 mode: BackendMode::LocalBundleAdjustment,
                 loop_closing: true,
+                worker_thread: true,
             }),
             maps: MapFiles::default(),
             first_frame: 0,
@@ -771,117 +772,129 @@ fn track_with<const N: usize, const K: usize, const C: usize>(
     let mut storage = backend_choice
         .map(|_| HostBackendStorage::<N>::new())
         .transpose()?;
-    let mut backend = match (storage.as_mut(), backend_choice) {
-        (Some(s), Some(choice)) => Some(
-            BackendRun::new(s, choice)
-                .map_err(|e| Error::data(format!("{}: back end: {e}", source.name)))?,
-        ),
-        _ => None,
-    };
-    match (backend.as_mut(), &maps.load, &maps.save) {
-        (Some(b), Some(path), _) => b.load_map(path, &mut tracker)?,
-        (None, Some(path), _) | (None, None, Some(path)) => {
-            return Err(Error::data(format!(
-                "{}: the map files need the back end, which is off",
-                path.display()
-            )))
-        }
-        _ => {}
-    }
-    let mut clock = HostClock(Instant::now());
-    let mut frames = Vec::with_capacity(n);
-    let mut poses = Vec::new();
-    let mut kfs = Vec::new();
-    for i in 0..n {
-        let f = load(i)?;
-        let where_ = || place(i, f.stamp);
-        let img = ImageView::packed(&f.gray, w, h)
-            .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
-        let depth = match &f.depth {
-            Some(d) => Some(
-                DepthView::new(d, w, h, w, f.depth_units_per_metre, None)
-                    .map_err(|e| Error::data(format!("{}: {e}", where_())))?,
+    // The back end's worker thread (when asked for) lives in this scope, which outlasts the
+    // run's back end.
+    std::thread::scope(|scope| {
+        let mut backend = match (storage.as_mut(), backend_choice) {
+            (Some(s), Some(choice)) => Some(
+                BackendRun::new(s, choice)
+                    .map_err(|e| Error::data(format!("{}: back end: {e}", source.name)))?,
             ),
-            None => None,
+            _ => None,
         };
-        let mask = match &f.mask {
-            Some(m) => Some(MaskPrior::new(m, w, h).ok_or_else(|| {
-                Error::data(format!(
-                    "{}: the mask has {} pixels, expected {w}x{h}",
-                    where_(),
-                    m.len()
-                ))
-            })?),
-            None => None,
-        };
-        let frame = Frame::new(img, depth);
-        let t0 = Instant::now();
-        let mut out = match mask.as_ref().filter(|_| mask_prior) {
-            Some(prior) => tracker.process_with_prior(&frame, prior, &mut clock),
-            None => tracker.process(&frame, &mut clock),
+        if let (Some(b), Some(true)) = (backend.as_mut(), backend_choice.map(|c| c.worker_thread)) {
+            b.start_worker(scope)?;
         }
-        .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
-        let mut seconds = t0.elapsed().as_secs_f64();
-        if let Some(b) = backend.as_mut() {
-            let t1 = Instant::now();
-            b.frame(&mut tracker, &mut out, f.stamp)
-                .map_err(|e| Error::data(format!("{}: back end: {e}", where_())))?;
-            seconds += t1.elapsed().as_secs_f64();
-        }
-        let rejection = f
-            .mask
-            .as_ref()
-            .map(|m| RejectionTally::from_record(tracker.dynamic_record(), m, w));
-        let points = if keep_points {
-            tracker
-                .dynamic_record()
-                .iter()
-                .map(|p| {
-                    (
-                        *p,
-                        f.mask.as_ref().map(|m| crate::rejection::on_mask(p, m, w)),
-                    )
-                })
-                .collect()
-        } else {
-            Vec::new()
-        };
-        if let Some(p) = &out.world_from_camera {
-            let pose = StampedPose {
-                stamp: f.stamp,
-                pose: isometry_from_pose(p),
-            };
-            if out.keyframe {
-                kfs.push(pose);
+        match (backend.as_mut(), &maps.load, &maps.save) {
+            (Some(b), Some(path), _) => b.load_map(path, &mut tracker)?,
+            (None, Some(path), _) | (None, None, Some(path)) => {
+                return Err(Error::data(format!(
+                    "{}: the map files need the back end, which is off",
+                    path.display()
+                )))
             }
-            poses.push(pose);
+            _ => {}
         }
-        frames.push(FrameRecord {
-            index: first_index + i,
-            stamp: f.stamp,
-            output: out,
-            seconds,
-            rejection,
-            points,
-        });
-        progress(i + 1, n);
-    }
-    let (mut tally, mut loops) = (None, Vec::new());
-    if let Some(b) = backend {
-        if let Some(path) = &maps.save {
-            b.save_map(path)?;
+        let mut clock = HostClock(Instant::now());
+        let mut frames = Vec::with_capacity(n);
+        let mut poses = Vec::new();
+        let mut kfs = Vec::new();
+        for i in 0..n {
+            let f = load(i)?;
+            let where_ = || place(i, f.stamp);
+            let img = ImageView::packed(&f.gray, w, h)
+                .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
+            let depth = match &f.depth {
+                Some(d) => Some(
+                    DepthView::new(d, w, h, w, f.depth_units_per_metre, None)
+                        .map_err(|e| Error::data(format!("{}: {e}", where_())))?,
+                ),
+                None => None,
+            };
+            let mask = match &f.mask {
+                Some(m) => Some(MaskPrior::new(m, w, h).ok_or_else(|| {
+                    Error::data(format!(
+                        "{}: the mask has {} pixels, expected {w}x{h}",
+                        where_(),
+                        m.len()
+                    ))
+                })?),
+                None => None,
+            };
+            let frame = Frame::new(img, depth);
+            let t0 = Instant::now();
+            if let Some(b) = backend.as_mut() {
+                // The previous keyframe's work ran while this frame was read.
+                b.before_frame(&mut tracker)
+                    .map_err(|e| Error::data(format!("{}: back end: {e}", where_())))?;
+            }
+            let mut out = match mask.as_ref().filter(|_| mask_prior) {
+                Some(prior) => tracker.process_with_prior(&frame, prior, &mut clock),
+                None => tracker.process(&frame, &mut clock),
+            }
+            .map_err(|e| Error::data(format!("{}: {e}", where_())))?;
+            let mut seconds = t0.elapsed().as_secs_f64();
+            if let Some(b) = backend.as_mut() {
+                let t1 = Instant::now();
+                b.frame(&mut tracker, &mut out, f.stamp)
+                    .map_err(|e| Error::data(format!("{}: back end: {e}", where_())))?;
+                seconds += t1.elapsed().as_secs_f64();
+            }
+            let rejection = f
+                .mask
+                .as_ref()
+                .map(|m| RejectionTally::from_record(tracker.dynamic_record(), m, w));
+            let points = if keep_points {
+                tracker
+                    .dynamic_record()
+                    .iter()
+                    .map(|p| {
+                        (
+                            *p,
+                            f.mask.as_ref().map(|m| crate::rejection::on_mask(p, m, w)),
+                        )
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            };
+            if let Some(p) = &out.world_from_camera {
+                let pose = StampedPose {
+                    stamp: f.stamp,
+                    pose: isometry_from_pose(p),
+                };
+                if out.keyframe {
+                    kfs.push(pose);
+                }
+                poses.push(pose);
+            }
+            frames.push(FrameRecord {
+                index: first_index + i,
+                stamp: f.stamp,
+                output: out,
+                seconds,
+                rejection,
+                points,
+            });
+            progress(i + 1, n);
         }
-        let outcome = b.finish();
-        poses = outcome.frames;
-        kfs = outcome.keyframes;
-        tally = Some(outcome.tally);
-        loops = outcome.loops;
-    }
-    Ok(Tracked {
-        frames,
-        trajectory: Trajectory::from_poses(poses),
-        keyframes: Trajectory::from_poses(kfs),
-        backend: tally,
-        loops,
+        let (mut tally, mut loops) = (None, Vec::new());
+        if let Some(mut b) = backend {
+            if let Some(path) = &maps.save {
+                b.save_map(path)?;
+            }
+            let outcome = b.finish()?;
+            poses = outcome.frames;
+            kfs = outcome.keyframes;
+            tally = Some(outcome.tally);
+            loops = outcome.loops;
+        }
+        Ok(Tracked {
+            frames,
+            trajectory: Trajectory::from_poses(poses),
+            keyframes: Trajectory::from_poses(kfs),
+            backend: tally,
+            loops,
+        })
     })
 }

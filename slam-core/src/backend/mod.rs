@@ -11,7 +11,13 @@
 //!
 //! A firmware or host loop calls [`Backend::frame_done`] after every frame (it folds the
 //! dynamic-point rejection's scores into the newest keyframe's observations) and
-//! [`Backend::keyframe_made`] after a frame that made a keyframe.
+//! [`Backend::keyframe_made`] after a frame that made a keyframe. A host with a second core
+//! splits that call, as ORB-SLAM's local mapping thread does: [`Backend::take_keyframes`]
+//! (association, insertion, local BA) and [`Backend::close_loop_in_map`] need only the map and
+//! copies of [`Backend::new_keyframes`], so they run on another core while the host reads
+//! the next frame; then [`Backend::write_to_tracker`] and
+//! [`Backend::write_correction_to_tracker`] give the results to the tracker before it takes
+//! that frame, and the results are those of [`Backend::keyframe_made`].
 //!
 //! - [`associate`](mod@associate): the new keyframe's points find their landmarks.
 //! - [`local_ba`]: the window, the problem, the write-back.
@@ -368,46 +374,80 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
         tracker: &mut Tracker<'_, N, K, C, F>,
         clock: &mut impl Clock,
     ) -> Result<BackendReport, Error> {
-        let mut report = BackendReport::default();
-        let Some(newest) = tracker.newest_keyframe().map(|k| k.frame) else {
-            return Ok(report);
-        };
-        let mut earlier: heapless::Vec<u32, K> = heapless::Vec::new();
-        for k in tracker.keyframes() {
-            let new = self.newest_frame.is_none_or(|f| k.frame > f);
-            if k.frame != newest && new {
-                let _ = earlier.push(k.frame);
-            }
-        }
         let camera = *tracker.camera();
         let size = (tracker.config().width, tracker.config().height);
         // A monocular keyframe's depths come from its own triangulation, not a sensor: its
         // observations have no depth term.
         let measured = !tracker.config().monocular.enabled;
-        for &frame in earlier.iter() {
-            if let Some(kf) = tracker.keyframes().find(|k| k.frame == frame) {
+        let taken =
+            self.take_keyframes(self.new_keyframes(tracker), &camera, size, measured, clock)?;
+        let mut report = taken;
+        if report.local_ba.is_some() {
+            let t = clock.now_ns();
+            report.keyframes_adjusted = self.write_to_tracker(tracker);
+            report.times.write_back_ns = clock.now_ns().saturating_sub(t);
+        }
+        Ok(report)
+    }
+
+    /// The keyframes of `tracker` the map has not taken yet, oldest first: the newest, and
+    /// before it any made since the last [`Backend::take_keyframes`] (a monocular
+    /// initialisation's first view). Empty when the tracker holds no keyframe.
+    pub fn new_keyframes<'t, const K: usize, const C: usize, F: FrameAccess>(
+        &self,
+        tracker: &'t Tracker<'_, N, K, C, F>,
+    ) -> impl Iterator<Item = &'t Keyframe<N>> + 't {
+        let newest = tracker.newest_keyframe().map(|k| k.frame);
+        let after = self.newest_frame;
+        let earlier = tracker
+            .keyframes()
+            .filter(move |k| Some(k.frame) != newest && after.is_none_or(|f| k.frame > f));
+        earlier.chain(tracker.newest_keyframe())
+    }
+
+    /// The map side of [`Backend::keyframe_made`], without the tracker: associates and
+    /// inserts `keyframes` in order (the last is the newest, whose counts and times the
+    /// report gives), then runs the local bundle adjustment of the newest's window (in
+    /// [`BackendMode::LocalBundleAdjustment`]). The observations get depth terms when
+    /// `measured`; `size` is the image's width and height. A host runs this on a thread of
+    /// its own while it reads the next frame, then gives the result to the tracker with
+    /// [`Backend::write_to_tracker`] before the tracker takes that frame. Fails only when a keyframe has more points than the
+    /// map's observation ring.
+    pub fn take_keyframes<'k>(
+        &mut self,
+        keyframes: impl IntoIterator<Item = &'k Keyframe<N>>,
+        camera: &PinholeCamera,
+        size: (usize, usize),
+        measured: bool,
+        clock: &mut impl Clock,
+    ) -> Result<BackendReport, Error> {
+        let mut report = BackendReport::default();
+        let mut keyframes = keyframes.into_iter().peekable();
+        let mut any = false;
+        while let Some(kf) = keyframes.next() {
+            any = true;
+            if keyframes.peek().is_some() {
                 let mut r = BackendReport::default();
-                self.insert_keyframe(kf, &camera, size, measured, &mut NoClock, &mut r)?;
+                self.insert_keyframe(kf, camera, size, measured, &mut NoClock, &mut r)?;
+            } else {
+                self.insert_keyframe(kf, camera, size, measured, clock, &mut report)?;
             }
         }
-        if let Some(kf) = tracker.newest_keyframe() {
-            self.insert_keyframe(kf, &camera, size, measured, clock, &mut report)?;
+        if !any {
+            return Ok(report);
         }
         let t2 = clock.now_ns();
         if self.cfg.mode == BackendMode::LocalBundleAdjustment {
             let ba = local_bundle_adjustment(
                 &mut self.map,
-                &camera,
+                camera,
                 &self.cfg.window,
                 &self.cfg.bundle,
                 &mut self.scratch.bundle,
                 &mut self.scratch.window,
             );
             report.local_ba = Some(ba);
-            let t3 = clock.now_ns();
-            report.times.local_ba_ns = t3.saturating_sub(t2);
-            report.keyframes_adjusted = self.write_to_tracker(tracker);
-            report.times.write_back_ns = clock.now_ns().saturating_sub(t3);
+            report.times.local_ba_ns = clock.now_ns().saturating_sub(t2);
         }
         Ok(report)
     }
@@ -500,28 +540,50 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
         closer: &mut LoopCloser<V, E, M>,
     ) -> LoopReport {
         let camera = *tracker.camera();
-        let report = close_loop(
-            &mut self.map,
-            &camera,
-            &closer.config,
-            &mut closer.state,
-            &mut closer.graph,
-            &mut closer.scratch,
-        );
+        let report = self.close_loop_in_map(&camera, closer);
         if report.corrected {
-            let map = &self.map;
-            for k in map.keyframes() {
-                tracker.adjust_keyframe(k.frame, k.world_from_camera, |i| {
-                    point_position(map, k.id, i)
-                });
-            }
+            self.write_correction_to_tracker(tracker);
         }
         report
     }
 
+    /// The map side of [`Backend::close_loop`], without the tracker (a host runs it on the
+    /// thread of [`Backend::take_keyframes`]); after a correction, give it to the tracker with
+    /// [`Backend::write_correction_to_tracker`].
+    pub fn close_loop_in_map<const V: usize, const E: usize, const M: usize>(
+        &mut self,
+        camera: &PinholeCamera,
+        closer: &mut LoopCloser<V, E, M>,
+    ) -> LoopReport {
+        close_loop(
+            &mut self.map,
+            camera,
+            &closer.config,
+            &mut closer.state,
+            &mut closer.graph,
+            &mut closer.scratch,
+        )
+    }
+
+    /// Moves every keyframe of `tracker` the map holds to its map pose, and its points to
+    /// their landmarks' positions (after a loop correction).
+    pub fn write_correction_to_tracker<const K: usize, const C: usize, F: FrameAccess>(
+        &self,
+        tracker: &mut Tracker<'_, N, K, C, F>,
+    ) {
+        let map = &self.map;
+        for k in map.keyframes() {
+            tracker.adjust_keyframe(k.frame, k.world_from_camera, |i| {
+                point_position(map, k.id, i)
+            });
+        }
+    }
+
     /// Moves the tracker's keyframes that the last window optimised to their map poses, and
-    /// their points to their landmarks' positions; returns how many.
-    fn write_to_tracker<const K: usize, const C: usize, F: FrameAccess>(
+    /// their points to their landmarks' positions; returns how many. [`Backend::keyframe_made`]
+    /// calls it; after [`Backend::take_keyframes`], the caller does, before the tracker takes
+    /// its next frame.
+    pub fn write_to_tracker<const K: usize, const C: usize, F: FrameAccess>(
         &self,
         tracker: &mut Tracker<'_, N, K, C, F>,
     ) -> usize {

@@ -160,6 +160,12 @@ struct RunArgs {
     /// refined poses, each frame placed by its keyframe's final pose (as ORB-SLAM2 writes it).
     #[arg(long, value_enum)]
     backend: Option<BackendArg>,
+    /// Where the back end's keyframe work runs (association, local BA, loop closing): `on`,
+    /// on a thread of its own while the next frame is read (as ORB-SLAM's local mapping; the
+    /// results reach the tracker before it takes that frame), or `off`, on the frame path.
+    /// Both give the same trajectory; the time per frame counts any wait for the thread.
+    #[arg(long, value_enum, default_value_t = OnOff::On)]
+    backend_thread: OnOff,
     /// Track with one camera: points are triangulated (two-view initialisation, then new
     /// points from each keyframe), any depth images are ignored, and the ATE is aligned in
     /// Sim(3). A folder without depth images (KITTI) is always tracked this way.
@@ -599,7 +605,11 @@ fn run(args: &RunArgs) -> Result<()> {
             (None, ProfileArg::Embedded) => None,
             (None, ProfileArg::Full) => BackendArg::Full.choice(),
             (Some(b), _) => b.choice(),
-        },
+        }
+        .map(|c| platform::backend::BackendChoice {
+            worker_thread: args.backend_thread == OnOff::On,
+            ..c
+        }),
         maps: platform::run::MapFiles {
             load: args.load_map.clone(),
             save: args.save_map.clone(),

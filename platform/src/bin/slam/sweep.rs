@@ -121,7 +121,13 @@ pub enum BackendArg {
 impl BackendArg {
     /// The back end (`None`: off).
     pub fn choice(self) -> Option<BackendChoice> {
-        let choice = |mode, loop_closing| Some(BackendChoice { mode, loop_closing });
+        let choice = |mode, loop_closing| {
+            Some(BackendChoice {
+                mode,
+                loop_closing,
+                worker_thread: true,
+            })
+        };
         match self {
             BackendArg::Off => None,
             BackendArg::Map => choice(BackendMode::MapOnly, false),
