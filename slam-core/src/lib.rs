@@ -89,13 +89,14 @@
 //! - `conformance`: the harness that compares builds bit for bit (module `conformance`: checksums,
 //!   the per-frame report, the smoke run and the synthetic test image). Not needed to track.
 #![cfg_attr(not(test), no_std)]
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 #![deny(missing_docs)]
 #![cfg_attr(
     not(test),
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod arch;
 pub mod backend;
 pub mod config;
 #[cfg(any(test, feature = "conformance"))]

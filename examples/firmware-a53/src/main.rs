@@ -11,7 +11,9 @@
 //! - the counter calibration (`calibration_loop ...`, `calibration ...`);
 //! - `buffers ...`: the static buffers;
 //! - per frame, the line of `slam_core::conformance::FrameReport` (state, pose, counts,
-//!   checksums) followed by ` instructions=total,pyramid,flow,cull,pnp,keyframe`;
+//!   checksums) followed by ` instructions=total,pyramid,flow,cull,voting,ransac,pnp,keyframe`
+//!   (voting: the dynamic prior and the triangle votes; ransac: the RANSAC on F and the
+//!   epipolar filter);
 //! - `summary frames=.. tracked=.. lost=.. instructions_median=.. instructions_max=..`;
 //!
 //! then exits QEMU with status 0; with 1 on any error, panic or exception.
@@ -159,12 +161,14 @@ extern "C" fn main() -> ! {
             checksums: tracker.checksums(),
         };
         hprintln!(
-            "{} instructions={},{},{},{},{},{}",
+            "{} instructions={},{},{},{},{},{},{},{}",
             report,
             total,
             t.pyramid_ns,
             t.flow_ns,
             t.cull_ns,
+            t.voting_ns,
+            t.ransac_ns,
             t.pnp_ns,
             t.keyframe_ns
         );

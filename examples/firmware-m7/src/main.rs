@@ -12,7 +12,9 @@
 //! - `buffers ...`: the static buffers;
 //! - per frame, the line of `slam_core::conformance::FrameReport` (state, pose, counts,
 //!   checksums of the pyramid, keypoints and tracked positions) followed by
-//!   ` instructions=total,pyramid,flow,cull,pnp,keyframe`;
+//!   ` instructions=total,pyramid,flow,cull,voting,ransac,pnp,keyframe`
+//!   (voting: the dynamic prior and the triangle votes; ransac: the RANSAC on F and the
+//!   epipolar filter);
 //! - `summary frames=.. tracked=.. lost=.. instructions_median=.. instructions_max=..
 //!   stack_peak_bytes=..`;
 //!
@@ -51,6 +53,21 @@ fn main() -> ! {
 
     stack::paint();
     selftest();
+    match slam_core::conformance::arch_check::check_sqrt() {
+        Ok(n) => hprintln!(
+            "arch sqrt_f32: {} values, bit for bit the portable square root",
+            n
+        ),
+        Err((x, a, b)) => {
+            hprintln!(
+                "firmware error: arch sqrt_f32({}) = {:#x}, the portable square root gives {:#x}",
+                x,
+                a,
+                b
+            );
+            fail()
+        }
+    }
     timer::start();
     let Some(per_tick) = calibrate() else { fail() };
     hprintln!(
@@ -108,12 +125,14 @@ fn main() -> ! {
             checksums: tracker.checksums(),
         };
         hprintln!(
-            "{} instructions={},{},{},{},{},{}",
+            "{} instructions={},{},{},{},{},{},{},{}",
             report,
             total,
             t.pyramid_ns,
             t.flow_ns,
             t.cull_ns,
+            t.voting_ns,
+            t.ransac_ns,
             t.pnp_ns,
             t.keyframe_ns
         );

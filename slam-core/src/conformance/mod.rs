@@ -12,7 +12,10 @@
 //! - [`summary`]: the median and largest instruction counts of a run's `summary` line.
 //! - [`smoke`]: the detector smoke run on the built-in test image.
 //! - [`test_pattern`]: that deterministic synthetic image.
+//! - [`arch_check`]: [`crate::arch`]'s instructions against their portable twins, on the
+//!   target.
 
+pub mod arch_check;
 pub mod backend;
 pub mod checksum;
 pub mod object;

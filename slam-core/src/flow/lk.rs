@@ -285,7 +285,7 @@ impl NormalMatrix {
 /// Iterates Lucas-Kanade on one level: template around `(px, py)` in `prev`, estimate starting
 /// at `(nx, ny)` in `next` (all Q16 level pixels).
 #[allow(clippy::too_many_arguments)]
-fn track_level<const W: usize, const T: usize>(
+fn track_level<const W: usize, const T: usize, const R: usize, const RT: usize>(
     prev: &ImageView<'_>,
     next: &ImageView<'_>,
     px: i32,
@@ -298,14 +298,24 @@ fn track_level<const W: usize, const T: usize>(
     let side = 2 * r + 1;
     let n = side * side;
     let ri = i32::try_from(r).unwrap_or(0);
-    let mut template = [[0i16; T]; MAX_TEMPLATE_ROWS];
-    let template: &mut [[i16; T]] = &mut template[..side + 2];
+    // Arrays of the instantiation's rows only (`level_tracker` picks one whose `R` holds the
+    // window): every array is zeroed on each call, and on a scalar core that costs an
+    // instruction per word.
+    let mut template = [[0i16; T]; RT];
+    let mut gx = [[0i16; W]; R];
+    let mut gy = [[0i16; W]; R];
+    let mut t_win = [[0i16; W]; R];
+    let (Some(template), Some(gx), Some(gy), Some(t_win)) = (
+        template.get_mut(..side + 2),
+        gx.get_mut(..side),
+        gy.get_mut(..side),
+        t_win.get_mut(..side),
+    ) else {
+        // Not reached: `level_tracker`'s instantiations hold their windows.
+        return LevelOutcome::LowTexture;
+    };
     sample_block(prev, px, py, -ri - 1, template);
     // Scharr gradients of the template over the window (Q4), zero past the window's width.
-    let mut gx = [[0i16; W]; MAX_WINDOW_ROWS];
-    let mut gy = [[0i16; W]; MAX_WINDOW_ROWS];
-    let mut t_win = [[0i16; W]; MAX_WINDOW_ROWS];
-    let (gx, gy, t_win) = (&mut gx[..side], &mut gy[..side], &mut t_win[..side]);
     let (mut a, mut b, mut c) = (0i64, 0i64, 0i64);
     for (((rows, gxr), gyr), tr) in template
         .windows(3)
@@ -381,12 +391,12 @@ const FUSED_ROWS: bool = !cfg!(target_arch = "x86_64");
 /// lanes only ever add zeros.
 fn level_tracker(side: usize) -> LevelTracker {
     if side == 7 && !VECTOR_TARGET {
-        return track_level::<7, 9>;
+        return track_level::<7, 9, 7, 9>;
     }
     match side.div_ceil(8) {
-        1 => track_level::<8, 16>,
-        2 => track_level::<16, 24>,
-        _ => track_level::<24, 32>,
+        1 => track_level::<8, 16, 8, 10>,
+        2 => track_level::<16, 24, 16, 18>,
+        _ => track_level::<24, 32, MAX_WINDOW_ROWS, MAX_TEMPLATE_ROWS>,
     }
 }
 
@@ -573,8 +583,12 @@ mod tests {
                 let frac = i32::try_from((x * 7919 + y * 104_729) % 65_536).expect("frac");
                 let px = (i32::try_from(x).expect("x") << 16) + frac;
                 let py = (i32::try_from(y).expect("y") << 16) + (frac ^ 0x5a5a);
-                let exact = outcome(track_level::<7, 9>(&prev, &next, px, py, px, py, &cfg));
-                let vector = outcome(track_level::<8, 16>(&prev, &next, px, py, px, py, &cfg));
+                let exact = outcome(track_level::<7, 9, 7, 9>(
+                    &prev, &next, px, py, px, py, &cfg,
+                ));
+                let vector = outcome(track_level::<8, 16, 8, 10>(
+                    &prev, &next, px, py, px, py, &cfg,
+                ));
                 assert_eq!(exact, vector, "point ({x}, {y})");
                 compared += 1;
                 moved += usize::from(exact.is_some_and(|e| e != (px, py)));

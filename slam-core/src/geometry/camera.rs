@@ -25,8 +25,6 @@
 // `!(x > eps)` is deliberate throughout: unlike `x <= eps` it is also true when `x` is NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use nalgebra::ComplexField;
-
 /// Largest number of Newton steps [`Distortion::undistort`] takes: 10. On TUM fr1's lens, over a
 /// grid of the 640x480 image every 8 px, the step falls below `1e-7` after 2 to 5 steps (3 for
 /// 86% of the points, 5 in the corners); at about 0.1% of the points `f32` rounding keeps it at
@@ -108,7 +106,7 @@ impl PinholeCamera {
     pub fn bearing(&self, pixel: [f32; 2]) -> [f32; 3] {
         let [x, y] = self.normalise(pixel);
         // The norm is at least 1, so the division is safe for finite input.
-        let n = ComplexField::sqrt(x * x + y * y + 1.0);
+        let n = crate::arch::sqrt_f32(x * x + y * y + 1.0);
         [x / n, y / n, 1.0 / n]
     }
 }

@@ -33,7 +33,7 @@ impl Fundamental {
         let fty = self.0.transpose() * y;
         let e = y.dot(&fx);
         let d = fx.x * fx.x + fx.y * fx.y + fty.x * fty.x + fty.y * fty.y;
-        (d > 1e-20 && d.is_finite()).then(|| nalgebra::ComplexField::sqrt(e * e / d))
+        (d > 1e-20 && d.is_finite()).then(|| crate::arch::sqrt_f32(e * e / d))
     }
 
     /// Distance of `b` (second image) from the epipolar line `F a` of `a` (first image), in
@@ -43,7 +43,7 @@ impl Fundamental {
         let l = self.0 * Vector3::new(a.0, a.1, 1.0);
         let d = l.x * l.x + l.y * l.y;
         let e = b.0 * l.x + b.1 * l.y + l.z;
-        (d > 1e-20 && d.is_finite()).then(|| e.abs() / nalgebra::ComplexField::sqrt(d))
+        (d > 1e-20 && d.is_finite()).then(|| e.abs() / crate::arch::sqrt_f32(d))
     }
 }
 

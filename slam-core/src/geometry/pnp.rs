@@ -48,7 +48,7 @@ use crate::geometry::random::XorShift32;
 use crate::geometry::ransac::{needed_iterations, sample_distinct};
 use crate::geometry::se3::Pose;
 use crate::Error;
-use nalgebra::{ComplexField, Vector3};
+use nalgebra::Vector3;
 
 /// PnP parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -218,7 +218,7 @@ fn robust_cost(
             continue;
         }
         let e = match error_sq(pose, camera, *w, p.to_f32()) {
-            Some(e2) => ComplexField::sqrt(e2),
+            Some(e2) => crate::arch::sqrt_f32(e2),
             None => 1000.0,
         };
         cost += huber(e, delta);
@@ -256,7 +256,7 @@ fn refine(
             let [px, py] = p.to_f32();
             let ru = camera.fx * xn + camera.cx - px;
             let rv = camera.fy * yn + camera.cy - py;
-            let e = ComplexField::sqrt(ru * ru + rv * rv);
+            let e = crate::arch::sqrt_f32(ru * ru + rv * rv);
             if !e.is_finite() {
                 continue;
             }
@@ -475,7 +475,7 @@ pub fn solve_pnp_ransac(
             sum += error_sq(&pose, camera, *w, p.to_f32()).unwrap_or(0.0);
         }
     }
-    let rms_px = ComplexField::sqrt(sum / count as f32);
+    let rms_px = crate::arch::sqrt_f32(sum / count as f32);
     Ok(Some(PnpResult {
         camera_from_world: pose,
         inliers: count,

@@ -71,7 +71,7 @@ pub fn hartley_normaliser(
     let (cx, cy) = (sx / n, sy / n);
     let mut d = 0f32;
     for (x, y) in pts {
-        d += nalgebra::ComplexField::sqrt((x - cx) * (x - cx) + (y - cy) * (y - cy));
+        d += crate::arch::sqrt_f32((x - cx) * (x - cx) + (y - cy) * (y - cy));
     }
     let mean = d / n;
     (mean > 1e-9).then(|| (core::f32::consts::SQRT_2 / mean, cx, cy))

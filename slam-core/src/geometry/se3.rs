@@ -56,7 +56,7 @@ pub fn hat(v: &Vector3<f32>) -> Matrix3<f32> {
 
 /// The Rodrigues coefficients `(A, B, C)` of the module documentation for `theta^2`.
 fn rodrigues_coefficients(theta2: f32) -> (f32, f32, f32) {
-    let theta = ComplexField::sqrt(theta2);
+    let theta = crate::arch::sqrt_f32(theta2);
     if theta < SMALL_ANGLE {
         let t4 = theta2 * theta2;
         (
@@ -206,7 +206,7 @@ impl Pose {
         let theta2 = omega.norm_squared();
         let w = hat(&omega);
         // V^-1 = I - w^/2 + (1/theta^2) (1 - A / (2 B)) w^2.
-        let theta = ComplexField::sqrt(theta2);
+        let theta = crate::arch::sqrt_f32(theta2);
         let d = if theta < SMALL_ANGLE {
             1.0 / 12.0 + theta2 / 720.0
         } else {

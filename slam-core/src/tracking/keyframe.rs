@@ -212,8 +212,7 @@ impl KeyframePolicy {
     /// and relative Euler angles `theta` (radians).
     pub fn motion(&self, t: [f32; 3], theta: [f32; 3]) -> f32 {
         let a = self.translation_weight.clamp(0.0, 1.0);
-        let norm =
-            |v: [f32; 3]| nalgebra::ComplexField::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+        let norm = |v: [f32; 3]| crate::arch::sqrt_f32(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
         a * norm(t) + (1.0 - a) * norm(theta)
     }
 

@@ -331,7 +331,7 @@ impl<const N: usize> PendingPoints<N> {
         }
         d.sort_unstable_by(f32::total_cmp);
         d.get(d.len() / 2)
-            .map_or(0.0, |&m| nalgebra::ComplexField::sqrt(m))
+            .map_or(0.0, |&m| crate::arch::sqrt_f32(m))
     }
 
     /// Tries the two-view initialisation between the candidates' view and now. On success

@@ -114,7 +114,7 @@ impl<const N: usize> GridCandidates<N> {
             .min(N);
         let deviation = |i: usize| -> f32 {
             match (current_px.get(i), predicted_px.get(i)) {
-                (Some(c), Some(p)) => nalgebra::ComplexField::sqrt(c.distance_sq(p)),
+                (Some(c), Some(p)) => crate::arch::sqrt_f32(c.distance_sq(p)),
                 _ => 0.0,
             }
         };

@@ -175,7 +175,7 @@ impl PointNoise {
     /// The noise of a point `p` seen from a camera centred at the origin, with `cfg`'s model
     /// and focal length `focal_px`.
     fn of(p: [f32; 3], cfg: &VotingConfig, focal_px: f32) -> Self {
-        let range = nalgebra::ComplexField::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+        let range = crate::arch::sqrt_f32(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
         if range <= 0.0 || !range.is_finite() {
             return Self::default();
         }
@@ -219,13 +219,13 @@ pub struct VotingInput<'a> {
 
 /// Pixel distance of two points.
 fn dist2(a: &Point2, b: &Point2) -> f32 {
-    nalgebra::ComplexField::sqrt(a.distance_sq(b))
+    crate::arch::sqrt_f32(a.distance_sq(b))
 }
 
 /// Unit vector and length of `a - b` (`None` for coincident points).
 fn direction(a: &[f32; 3], b: &[f32; 3]) -> Option<([f32; 3], f32)> {
     let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-    let l = nalgebra::ComplexField::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    let l = crate::arch::sqrt_f32(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
     (l > 1e-6 && l.is_finite()).then(|| ([d[0] / l, d[1] / l, d[2] / l], l))
 }
 
@@ -349,8 +349,7 @@ fn triangle_consistent(
                 + kb.variance_along(ua)
                 + ca.variance_along(ub)
                 + cb.variance_along(ub);
-            let tol =
-                (cfg.side_sigmas * nalgebra::ComplexField::sqrt(var)).max(cfg.min_tolerance_m);
+            let tol = (cfg.side_sigmas * crate::arch::sqrt_f32(var)).max(cfg.min_tolerance_m);
             if tol.is_nan() || tol > cfg.max_tolerance_m {
                 return None;
             }
