@@ -5,7 +5,7 @@
 //! 32-bit ARM is a software routine of some 50 instructions; a Cortex-M4F or M7 has `VSQRT.F32`.
 //! Both round correctly (IEEE 754), as the host's `sqrtss` does, so the firmware and the host
 //! agree bit for bit; the firmware compares the two on its target before it tracks
-//! ([`crate::conformance`]'s `arch_check`, feature `conformance`).
+//! (`conformance::arch_check`, feature `conformance`).
 #![allow(unsafe_code)]
 
 /// The square root of `x`, correctly rounded (IEEE 754): `VSQRT.F32` on ARM cores with a
