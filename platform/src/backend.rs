@@ -396,7 +396,8 @@ impl<'s, const N: usize> Job<'s, N> {
 }
 
 /// The thread that runs the back end's keyframe jobs off the frame path (ORB-SLAM's local
-/// mapping thread): one job at a time, each taken back after the next frame.
+/// mapping thread): one job at a time, each taken back before the tracker takes the next
+/// frame.
 struct BackendWorker<'s, const N: usize> {
     jobs: std::sync::mpsc::Sender<Job<'s, N>>,
     done: std::sync::mpsc::Receiver<Done<'s, N>>,
@@ -441,6 +442,31 @@ impl<'s, const N: usize> BackendWorker<'s, N> {
 /// The error of a worker that stopped (it panicked).
 fn worker_stopped() -> crate::Error {
     crate::Error::data("the back end's thread stopped".to_string())
+}
+
+/// What a job's results still are to give to the tracker.
+#[derive(Debug, Clone, Copy)]
+struct TrackerUpdate {
+    /// The local bundle adjustment moved its window's keyframes.
+    window: bool,
+    /// A loop correction moved every keyframe.
+    correction: bool,
+}
+
+impl TrackerUpdate {
+    /// Moves `tracker`'s keyframes as `backend`'s map has them now.
+    fn apply<const N: usize, const K: usize, const C: usize>(
+        self,
+        backend: &HostBackend<'_, N>,
+        tracker: &mut Tracker<'_, N, K, C>,
+    ) {
+        if self.window {
+            backend.write_to_tracker(tracker);
+        }
+        if self.correction {
+            backend.write_correction_to_tracker(tracker);
+        }
+    }
 }
 
 /// A core error of the back end, for a person.
@@ -491,37 +517,47 @@ impl<'s, const N: usize> BackendRun<'s, N> {
         Ok(())
     }
 
-    /// The back end and closer, waiting for the worker's job when one is out; the job's
-    /// reports go to the tally and, with `tracker`, its results to the tracker.
+    /// The back end and closer, after [`BackendRun::take_back`] of the job that is out, if
+    /// one is; `tracker` gets its results.
     fn parts<const K: usize, const C: usize>(
         &mut self,
-        tracker: Option<&mut Tracker<'_, N, K, C>>,
+        tracker: &mut Tracker<'_, N, K, C>,
     ) -> crate::Result<&mut BackendParts<'s, N>> {
-        if let Some(w) = self.worker.as_mut().filter(|w| w.busy) {
-            w.busy = false;
-            let done = w.done.recv().map_err(|_| worker_stopped())?;
-            self.spare = done.keyframes;
-            let parts = self.parts.insert(done.parts);
-            let mut r = done.report.map_err(core_error)?;
-            if let Some(t) = tracker {
-                if r.local_ba.is_some() {
-                    r.keyframes_adjusted = parts.backend.write_to_tracker(t);
-                }
-                if done.loop_search.as_ref().is_some_and(|l| l.0.corrected) {
-                    parts.backend.write_correction_to_tracker(t);
-                }
+        let update = match self.worker.as_mut().filter(|w| w.busy) {
+            Some(w) => {
+                w.busy = false;
+                let done = w.done.recv().map_err(|_| worker_stopped())?;
+                Some(self.take_back(done)?)
             }
-            self.tally.add(&r, done.seconds);
-            match done.loop_search {
-                Some((lr, seconds)) => self.loop_searched(&lr, seconds),
-                None => {
-                    if let Some(p) = self.parts.as_ref() {
-                        self.refined.update(p.backend.map());
-                    }
+            None => None,
+        };
+        let parts = self.parts.as_mut().ok_or_else(worker_stopped)?;
+        if let Some(u) = update {
+            u.apply(&parts.backend, tracker);
+        }
+        Ok(parts)
+    }
+
+    /// Takes a job's parts and reports back into the run (tally, loops, refined poses); returns
+    /// what the tracker is still to be given.
+    fn take_back(&mut self, done: Done<'s, N>) -> crate::Result<TrackerUpdate> {
+        self.spare = done.keyframes;
+        self.parts = Some(done.parts);
+        let r = done.report.map_err(core_error)?;
+        self.tally.add(&r, done.seconds);
+        let update = TrackerUpdate {
+            window: r.local_ba.is_some(),
+            correction: done.loop_search.as_ref().is_some_and(|l| l.0.corrected),
+        };
+        match done.loop_search {
+            Some((lr, seconds)) => self.loop_searched(&lr, seconds),
+            None => {
+                if let Some(p) = self.parts.as_ref() {
+                    self.refined.update(p.backend.map());
                 }
             }
         }
-        self.parts.as_mut().ok_or_else(worker_stopped)
+        Ok(update)
     }
 
     /// Tallies a loop search and records the loop it closed.
@@ -544,7 +580,12 @@ impl<'s, const N: usize> BackendRun<'s, N> {
 
     /// The back end and closer with no tracker to give a job's results to (saving, the end).
     fn settled_parts(&mut self) -> crate::Result<&mut BackendParts<'s, N>> {
-        self.parts::<1, 1>(None)
+        if let Some(w) = self.worker.as_mut().filter(|w| w.busy) {
+            w.busy = false;
+            let done = w.done.recv().map_err(|_| worker_stopped())?;
+            self.take_back(done)?;
+        }
+        self.parts.as_mut().ok_or_else(worker_stopped)
     }
 
     /// Takes back the job of the previous frame's keyframe, when one is out, and gives its
@@ -555,7 +596,7 @@ impl<'s, const N: usize> BackendRun<'s, N> {
         &mut self,
         tracker: &mut Tracker<'_, N, K, C>,
     ) -> crate::Result<()> {
-        self.parts(Some(tracker)).map(|_| ())
+        self.parts(tracker).map(|_| ())
     }
 
     /// Loads the map saved in `path` and numbers `tracker`'s frames after its keyframes'; the
@@ -567,7 +608,7 @@ impl<'s, const N: usize> BackendRun<'s, N> {
         tracker: &mut Tracker<'_, N, K, C>,
     ) -> crate::Result<()> {
         let bytes = std::fs::read(path).map_err(|e| crate::Error::io(path, e))?;
-        let parts = self.parts(Some(&mut *tracker))?;
+        let parts = self.parts(&mut *tracker)?;
         let report = parts.backend.load_map(&bytes).map_err(|e| {
             crate::Error::data(format!(
                 "{}: not a map this build can load ({} bytes): {e}",
@@ -623,7 +664,7 @@ impl<'s, const N: usize> BackendRun<'s, N> {
         stamp: f64,
     ) -> crate::Result<bool> {
         let t = std::time::Instant::now();
-        let parts = self.parts(Some(&mut *tracker))?;
+        let parts = self.parts(&mut *tracker)?;
         let report = match (out.keyframe, parts.closer.as_deref_mut()) {
             (true, Some(closer)) => Some(parts.backend.relocalise_in_map(tracker, closer)),
             _ => None,
@@ -691,45 +732,21 @@ impl<'s, const N: usize> BackendRun<'s, N> {
                 self.refined.keyframe_made(kf.frame, stamp);
             }
         }
-        let t = std::time::Instant::now();
-        let worker = self.worker.is_some();
-        let loop_closing = self.loop_closing;
-        let parts = self.parts(Some(&mut *tracker))?;
-        parts.backend.frame_done(tracker);
-        if !out.keyframe {
-            return Ok(());
-        }
-        if worker {
-            return self.send_job(tracker);
-        }
-        let r = parts.backend.keyframe_made(tracker).map_err(core_error)?;
-        let loop_search = match parts.closer.as_deref_mut().filter(|_| loop_closing) {
-            Some(c) => {
-                let t = std::time::Instant::now();
-                let lr = parts.backend.close_loop(tracker, c);
-                Some((lr, t.elapsed().as_secs_f64()))
-            }
-            None => None,
-        };
-        self.tally.add(&r, t.elapsed().as_secs_f64());
-        match loop_search {
-            Some((lr, seconds)) => self.loop_searched(&lr, seconds),
-            None => {
-                if let Some(p) = self.parts.as_ref() {
-                    self.refined.update(p.backend.map());
-                }
-            }
+        self.parts(&mut *tracker)?.backend.frame_done(tracker);
+        if out.keyframe {
+            self.keyframe_job(tracker)?;
         }
         Ok(())
     }
 
-    /// Sends the keyframe `tracker` has just made (and any made before it that the map has
-    /// not taken) to the worker.
-    fn send_job<const K: usize, const C: usize>(
+    /// The job of the keyframe `tracker` has just made (and of any made before it that the map
+    /// has not taken): sent to the worker, or without one run here and its results given to
+    /// `tracker` at once. Both ways run the same steps in the same order.
+    fn keyframe_job<const K: usize, const C: usize>(
         &mut self,
-        tracker: &Tracker<'_, N, K, C>,
+        tracker: &mut Tracker<'_, N, K, C>,
     ) -> crate::Result<()> {
-        let (Some(parts), Some(worker)) = (self.parts.take(), self.worker.as_mut()) else {
+        let Some(parts) = self.parts.take() else {
             return Err(worker_stopped());
         };
         let mut keyframes = std::mem::take(&mut self.spare);
@@ -743,8 +760,18 @@ impl<'s, const N: usize> BackendRun<'s, N> {
             measured: !tracker.config().monocular.enabled,
             close_loops: self.loop_closing,
         };
-        worker.jobs.send(job).map_err(|_| worker_stopped())?;
-        worker.busy = true;
+        match self.worker.as_mut() {
+            Some(worker) => {
+                worker.jobs.send(job).map_err(|_| worker_stopped())?;
+                worker.busy = true;
+            }
+            None => {
+                let update = self.take_back(job.run())?;
+                if let Some(parts) = self.parts.as_ref() {
+                    update.apply(&parts.backend, tracker);
+                }
+            }
+        }
         Ok(())
     }
 

@@ -33,8 +33,7 @@ pub fn sqrt_f32(x: f32) -> f32 {
                 options(pure, nomem, preserves_flags)
             );
         }
-        let y = f32::from_bits(y);
-        y
+        f32::from_bits(y)
     }
     #[cfg(not(all(target_arch = "arm", target_feature = "fpregs")))]
     {

@@ -379,9 +379,8 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
         // A monocular keyframe's depths come from its own triangulation, not a sensor: its
         // observations have no depth term.
         let measured = !tracker.config().monocular.enabled;
-        let taken =
+        let mut report =
             self.take_keyframes(self.new_keyframes(tracker), &camera, size, measured, clock)?;
-        let mut report = taken;
         if report.local_ba.is_some() {
             let t = clock.now_ns();
             report.keyframes_adjusted = self.write_to_tracker(tracker);
@@ -411,8 +410,8 @@ impl<'s, const N: usize, const P: usize, const L: usize, const O: usize> Backend
     /// [`BackendMode::LocalBundleAdjustment`]). The observations get depth terms when
     /// `measured`; `size` is the image's width and height. A host runs this on a thread of
     /// its own while it reads the next frame, then gives the result to the tracker with
-    /// [`Backend::write_to_tracker`] before the tracker takes that frame. Fails only when a keyframe has more points than the
-    /// map's observation ring.
+    /// [`Backend::write_to_tracker`] before the tracker takes that frame. Fails only when a
+    /// keyframe has more points than the map's observation ring.
     pub fn take_keyframes<'k>(
         &mut self,
         keyframes: impl IntoIterator<Item = &'k Keyframe<N>>,
