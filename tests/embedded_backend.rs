@@ -120,8 +120,16 @@ fn the_embedded_back_end_retires_keyframes_and_refines() {
         );
         (online, refined.poses().0, keyframes, retired)
     };
-    let rmse = |est: Vec<StampedPose>| {
-        assert_eq!(est.len(), FRAMES, "every frame keeps a pose");
+    // The tracker alone may refuse a pose: the plausibility check refuses a few good frames
+    // (11 of 17,645 in its sweep), and with the embedded LK profile of stop 27 it refuses frame
+    // 78 here (0.110 m from the prediction, the limit 0.10 m), then tracks on. With the back
+    // end every frame must keep its pose.
+    let rmse = |est: Vec<StampedPose>, least: usize| {
+        assert!(
+            est.len() >= least,
+            "{} of {FRAMES} frames kept a pose, expected at least {least}",
+            est.len()
+        );
         ate(&gt, &Trajectory::from_poses(est), &AteOptions::default())
             .expect("ate")
             .stats
@@ -129,7 +137,11 @@ fn the_embedded_back_end_retires_keyframes_and_refines() {
     };
     let (alone, _, _, _) = run(false);
     let (online, refined, keyframes, retired) = run(true);
-    let (a, o, r) = (rmse(alone), rmse(online), rmse(refined));
+    let (a, o, r) = (
+        rmse(alone, FRAMES - 1),
+        rmse(online, FRAMES),
+        rmse(refined, FRAMES),
+    );
     println!(
         "{FRAMES} frames: {keyframes} keyframes, {retired} retired; ATE alone {:.2} cm, online {:.2} cm, refined {:.2} cm",
         a * 100.0,

@@ -54,6 +54,11 @@ pub struct LkConfig {
     /// Stop iterating when the update is shorter than this, in pixels of the level.
     /// Default 0.01 (OpenCV's criteria).
     pub epsilon_px: I16F16,
+    /// The same stopping rule on the levels above 0, in pixels of the level. There the estimate
+    /// only has to land where the next finer level converges, not at its final precision.
+    /// Default 0.01, as `epsilon_px` (OpenCV stops every level alike); the embedded profile
+    /// takes 0.08 (`docs/decisions.md`).
+    pub coarse_epsilon_px: I16F16,
     /// Reject a point whose window gradient matrix has a smaller eigenvalue, per window pixel,
     /// below this, in (grey levels per pixel)^2. Default 0.1, the same test as OpenCV's
     /// `minEigThreshold = 1e-4` in its units.
@@ -70,6 +75,7 @@ impl Default for LkConfig {
             window_radius: 10,
             max_iterations: 30,
             epsilon_px: I16F16::from_bits(655),         // 0.01
+            coarse_epsilon_px: I16F16::from_bits(655),  // 0.01
             min_eigen_per_px: I16F16::from_bits(6_554), // 0.1
             forward_backward_px: I16F16::ONE,
         }

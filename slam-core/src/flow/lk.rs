@@ -12,7 +12,7 @@
 //! next frame's window at the current estimate, accumulate the mismatch vector
 //! `b = sum (T - J) * grad T` (row sums in `i32`, totals in `i64`), and move by `G^-1 b`
 //! (solved exactly in `i128`, the result in Q16 pixels). Iteration stops when the step is
-//! shorter than `epsilon_px`, or when a step undoes the previous one (then half of it is taken
+//! shorter than `epsilon_px` (`coarse_epsilon_px` on the levels above 0), or when a step undoes the previous one (then half of it is taken
 //! back, as OpenCV does). The estimate moves to the next finer level by
 //! `x_{l-1} = (x_l + 0.5) / s - 0.5`.
 //!
@@ -293,6 +293,7 @@ fn track_level<const W: usize, const T: usize, const R: usize, const RT: usize>(
     mut nx: i32,
     mut ny: i32,
     cfg: &LkConfig,
+    epsilon: I16F16,
 ) -> LevelOutcome {
     let r = cfg.window_radius.min(MAX_LK_WINDOW_RADIUS);
     let side = 2 * r + 1;
@@ -347,7 +348,7 @@ fn track_level<const W: usize, const T: usize, const R: usize, const RT: usize>(
     if g.det <= 0 {
         return LevelOutcome::LowTexture;
     }
-    let eps = i64::from(cfg.epsilon_px.to_bits().max(0));
+    let eps = i64::from(epsilon.to_bits().max(0));
     let eps2 = eps * eps;
     let mut prev_step = (0i64, 0i64);
     for it in 0..cfg.max_iterations {
@@ -373,7 +374,7 @@ fn track_level<const W: usize, const T: usize, const R: usize, const RT: usize>(
 
 /// One level's tracker, monomorphised for the window and template row widths.
 type LevelTracker =
-    fn(&ImageView<'_>, &ImageView<'_>, i32, i32, i32, i32, &LkConfig) -> LevelOutcome;
+    fn(&ImageView<'_>, &ImageView<'_>, i32, i32, i32, i32, &LkConfig, I16F16) -> LevelOutcome;
 
 /// Whether a window row inside the image is interpolated and compared in one pass
 /// (`lanes::mismatch_row_fused`) rather than by the horizontal, vertical and dot kernels in
@@ -429,7 +430,13 @@ pub fn track_point<F: FrameAccess>(
             nx = to_level(guess.x.to_bits(), s);
             ny = to_level(guess.y.to_bits(), s);
         }
-        match level_tracker(&pi, &ni, px, py, nx, ny, cfg) {
+        // Above level 0 the estimate only has to land where the next level converges.
+        let epsilon = if l > 0 {
+            cfg.coarse_epsilon_px
+        } else {
+            cfg.epsilon_px
+        };
+        match level_tracker(&pi, &ni, px, py, nx, ny, cfg, epsilon) {
             LevelOutcome::Moved(x, y) => {
                 nx = x;
                 ny = y;
@@ -584,10 +591,24 @@ mod tests {
                 let px = (i32::try_from(x).expect("x") << 16) + frac;
                 let py = (i32::try_from(y).expect("y") << 16) + (frac ^ 0x5a5a);
                 let exact = outcome(track_level::<7, 9, 7, 9>(
-                    &prev, &next, px, py, px, py, &cfg,
+                    &prev,
+                    &next,
+                    px,
+                    py,
+                    px,
+                    py,
+                    &cfg,
+                    cfg.epsilon_px,
                 ));
                 let vector = outcome(track_level::<8, 16, 8, 10>(
-                    &prev, &next, px, py, px, py, &cfg,
+                    &prev,
+                    &next,
+                    px,
+                    py,
+                    px,
+                    py,
+                    &cfg,
+                    cfg.epsilon_px,
                 ));
                 assert_eq!(exact, vector, "point ({x}, {y})");
                 compared += 1;

@@ -4,9 +4,9 @@
 //! build their tracker from these, so the two run exactly the same configuration; the budgets
 //! in `budgets.toml` and the firmware section of `memory-layout.md` are for it.
 
-use crate::config::{
-    ExtractorConfig, LkConfig, PyramidConfig, DEFAULT_PYRAMID_LEVELS, DEFAULT_PYRAMID_SCALE,
-};
+use crate::config::{ExtractorConfig, LkConfig, PyramidConfig, DEFAULT_PYRAMID_SCALE};
+use fixed::types::I16F16;
+
 use crate::image::InPlace;
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::resources::{tracker_pixel_bytes, TrackerResources};
@@ -27,9 +27,23 @@ pub const EMBEDDED_CANDIDATES: usize = 1024;
 /// row); `docs/decisions.md` has the measurement that chose it.
 pub const EMBEDDED_LK_WINDOW_RADIUS: usize = 3;
 
-/// The pyramid of the embedded tracker: the default 4 levels at scale 0.6.
+/// Pyramid levels of the embedded tracker: 3 (the default is 4). At 320x240 and 30 frames a
+/// second the motion model's prediction starts the flow close enough that the fourth level
+/// (69x52 pixels) is not needed; `docs/decisions.md` has the measurement.
+pub const EMBEDDED_PYRAMID_LEVELS: usize = 3;
+
+/// Gauss-Newton iterations per LK level at most: 10 (the default is OpenCV's 30). At level 0,
+/// 13% of the points never reach the 0.01 px step and used all 30 (`docs/decisions.md`).
+pub const EMBEDDED_LK_MAX_ITERATIONS: u32 = 10;
+
+/// The LK stopping step above level 0: 0.08 px of the level (the default is 0.01, as at
+/// level 0), which halves the iterations there (`docs/decisions.md`).
+pub const EMBEDDED_LK_COARSE_EPSILON_PX: I16F16 = I16F16::from_bits(5_243);
+
+/// The pyramid of the embedded tracker: [`EMBEDDED_PYRAMID_LEVELS`] levels at the default
+/// scale 0.6.
 pub const EMBEDDED_PYRAMID: PyramidConfig = PyramidConfig {
-    levels: DEFAULT_PYRAMID_LEVELS,
+    levels: EMBEDDED_PYRAMID_LEVELS,
     scale: DEFAULT_PYRAMID_SCALE,
 };
 
@@ -52,8 +66,9 @@ pub type EmbeddedTracker<'r> =
     Tracker<'r, EMBEDDED_MAX_POINTS, EMBEDDED_KEYFRAMES, EMBEDDED_CANDIDATES, InPlace>;
 
 /// The embedded tracker's configuration: the defaults of [`TrackerConfig`] for 320x240 frames,
-/// with the feature cap at [`EMBEDDED_MAX_POINTS`], the LK window radius at
-/// [`EMBEDDED_LK_WINDOW_RADIUS`] and the default pyramid.
+/// with the feature cap at [`EMBEDDED_MAX_POINTS`], the LK window radius, iterations and
+/// coarse stopping step at [`EMBEDDED_LK_WINDOW_RADIUS`], [`EMBEDDED_LK_MAX_ITERATIONS`] and
+/// [`EMBEDDED_LK_COARSE_EPSILON_PX`], and the pyramid [`EMBEDDED_PYRAMID`].
 pub fn embedded_config() -> TrackerConfig {
     let defaults = TrackerConfig::new(EMBEDDED_WIDTH, EMBEDDED_HEIGHT);
     TrackerConfig {
@@ -64,6 +79,8 @@ pub fn embedded_config() -> TrackerConfig {
         },
         lk: LkConfig {
             window_radius: EMBEDDED_LK_WINDOW_RADIUS,
+            max_iterations: EMBEDDED_LK_MAX_ITERATIONS,
+            coarse_epsilon_px: EMBEDDED_LK_COARSE_EPSILON_PX,
             ..defaults.lk
         },
         ..defaults
@@ -78,7 +95,10 @@ mod tests {
     #[test]
     fn the_profile_is_consistent() {
         let cfg = embedded_config();
-        assert_eq!(cfg.pyramid, PyramidConfig::default());
+        assert_eq!(cfg.pyramid.levels, EMBEDDED_PYRAMID_LEVELS);
+        assert_eq!(cfg.pyramid.scale, PyramidConfig::default().scale);
+        assert_eq!(cfg.lk.max_iterations, EMBEDDED_LK_MAX_ITERATIONS);
+        assert_eq!(cfg.lk.coarse_epsilon_px, EMBEDDED_LK_COARSE_EPSILON_PX);
         assert_eq!(cfg.extractor.max_features, EMBEDDED_MAX_POINTS);
         assert_eq!(cfg.lk.window_radius, EMBEDDED_LK_WINDOW_RADIUS);
         assert_eq!((cfg.width, cfg.height), (EMBEDDED_WIDTH, EMBEDDED_HEIGHT));
