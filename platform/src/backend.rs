@@ -523,19 +523,23 @@ impl<'s, const N: usize> BackendRun<'s, N> {
         &mut self,
         tracker: &mut Tracker<'_, N, K, C>,
     ) -> crate::Result<&mut BackendParts<'s, N>> {
-        let update = match self.worker.as_mut().filter(|w| w.busy) {
-            Some(w) => {
-                w.busy = false;
-                let done = w.done.recv().map_err(|_| worker_stopped())?;
-                Some(self.take_back(done)?)
-            }
-            None => None,
-        };
+        let update = self.wait_for_job()?;
         let parts = self.parts.as_mut().ok_or_else(worker_stopped)?;
         if let Some(u) = update {
             u.apply(&parts.backend, tracker);
         }
         Ok(parts)
+    }
+
+    /// Waits for the worker's job when one is out and takes it back ([`BackendRun::take_back`]);
+    /// `None` when none was out.
+    fn wait_for_job(&mut self) -> crate::Result<Option<TrackerUpdate>> {
+        let Some(w) = self.worker.as_mut().filter(|w| w.busy) else {
+            return Ok(None);
+        };
+        w.busy = false;
+        let done = w.done.recv().map_err(|_| worker_stopped())?;
+        self.take_back(done).map(Some)
     }
 
     /// Takes a job's parts and reports back into the run (tally, loops, refined poses); returns
@@ -580,11 +584,7 @@ impl<'s, const N: usize> BackendRun<'s, N> {
 
     /// The back end and closer with no tracker to give a job's results to (saving, the end).
     fn settled_parts(&mut self) -> crate::Result<&mut BackendParts<'s, N>> {
-        if let Some(w) = self.worker.as_mut().filter(|w| w.busy) {
-            w.busy = false;
-            let done = w.done.recv().map_err(|_| worker_stopped())?;
-            self.take_back(done)?;
-        }
+        self.wait_for_job()?;
         self.parts.as_mut().ok_or_else(worker_stopped)
     }
 

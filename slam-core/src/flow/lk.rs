@@ -12,8 +12,9 @@
 //! next frame's window at the current estimate, accumulate the mismatch vector
 //! `b = sum (T - J) * grad T` (row sums in `i32`, totals in `i64`), and move by `G^-1 b`
 //! (solved exactly in `i128`, the result in Q16 pixels). Iteration stops when the step is
-//! shorter than `epsilon_px` (`coarse_epsilon_px` on the levels above 0), or when a step undoes the previous one (then half of it is taken
-//! back, as OpenCV does). The estimate moves to the next finer level by
+//! shorter than `epsilon_px` (`coarse_epsilon_px` on the levels above 0), or when a step
+//! undoes the previous one (then half of it is taken back, as OpenCV does). The estimate moves
+//! to the next finer level by
 //! `x_{l-1} = (x_l + 0.5) / s - 0.5`.
 //!
 //! Window pixels outside the image replicate the border. A point is lost when its window's
@@ -590,26 +591,11 @@ mod tests {
                 let frac = i32::try_from((x * 7919 + y * 104_729) % 65_536).expect("frac");
                 let px = (i32::try_from(x).expect("x") << 16) + frac;
                 let py = (i32::try_from(y).expect("y") << 16) + (frac ^ 0x5a5a);
-                let exact = outcome(track_level::<7, 9, 7, 9>(
-                    &prev,
-                    &next,
-                    px,
-                    py,
-                    px,
-                    py,
-                    &cfg,
-                    cfg.epsilon_px,
-                ));
-                let vector = outcome(track_level::<8, 16, 8, 10>(
-                    &prev,
-                    &next,
-                    px,
-                    py,
-                    px,
-                    py,
-                    &cfg,
-                    cfg.epsilon_px,
-                ));
+                let run = |level: LevelTracker| {
+                    outcome(level(&prev, &next, px, py, px, py, &cfg, cfg.epsilon_px))
+                };
+                let exact = run(track_level::<7, 9, 7, 9>);
+                let vector = run(track_level::<8, 16, 8, 10>);
                 assert_eq!(exact, vector, "point ({x}, {y})");
                 compared += 1;
                 moved += usize::from(exact.is_some_and(|e| e != (px, py)));
